@@ -1,0 +1,139 @@
+//! Refinement studies and timing: wall time per simulated cook against the error of the probes
+//! with respect to the project's own finest run.
+
+use std::time::Instant;
+
+use crate::scene::Scene;
+use crate::simulate::{simulate, Row, Simulation};
+use crate::twin::TwinError;
+
+/// One resolution level of a study.
+#[derive(Debug, Clone)]
+pub struct Level {
+    /// Refinement factor relative to the scene (elements per direction and 1/Δt).
+    pub factor: f64,
+    pub unknowns: usize,
+    pub steps: usize,
+    pub newton_iterations: usize,
+    /// Median wall time of the repeats (s).
+    pub wall_median_s: f64,
+    /// Largest |Δ| over all rows against the finest level (°C): core, z2mm, top.
+    pub error_vs_finest_c: [f64; 3],
+    /// Largest |Δ| over all rows against the next finer level (°C): core, z2mm, top.
+    pub change_to_next_c: Option<[f64; 3]>,
+    pub energy_residual_fraction: f64,
+    pub rows: Vec<Row>,
+}
+
+/// A refinement study of one scene.
+#[derive(Debug, Clone)]
+pub struct Study {
+    pub scene: String,
+    pub levels: Vec<Level>,
+}
+
+/// Largest absolute differences of core, z2mm and top between two runs, over common rows.
+pub fn max_probe_difference(a: &[Row], b: &[Row]) -> [f64; 3] {
+    let mut out = [0.0f64; 3];
+    for (x, y) in a.iter().zip(b) {
+        out[0] = out[0].max((x.core_c - y.core_c).abs());
+        out[1] = out[1].max((x.z2mm_c - y.z2mm_c).abs());
+        out[2] = out[2].max((x.top_c - y.top_c).abs());
+    }
+    out
+}
+
+/// Median of the samples.
+pub fn median(samples: &mut [f64]) -> f64 {
+    samples.sort_by(|a, b| a.total_cmp(b));
+    let n = samples.len();
+    if n % 2 == 1 {
+        samples[n / 2]
+    } else {
+        0.5 * (samples[n / 2 - 1] + samples[n / 2])
+    }
+}
+
+/// Runs `scene` at each refinement factor (ascending); each level is timed over `repeats` runs
+/// (levels whose single run exceeds `max_timed_s` are run once). `log` receives progress lines.
+pub fn refinement_study(
+    scene: &Scene,
+    factors: &[f64],
+    repeats: usize,
+    max_timed_s: f64,
+    mut log: impl FnMut(&str),
+) -> Result<Study, TwinError> {
+    let mut runs: Vec<(f64, Simulation, f64)> = Vec::new();
+    for &factor in factors {
+        let refined = scene.refined(factor);
+        let first = simulate(&refined, |_| {})?;
+        let mut times = vec![first.wall_time_s];
+        if first.wall_time_s < max_timed_s {
+            for _ in 1..repeats {
+                let t = Instant::now();
+                simulate(&refined, |_| {})?;
+                times.push(t.elapsed().as_secs_f64());
+            }
+        }
+        let wall = median(&mut times);
+        log(&format!(
+            "  {}: level ×{factor}: {} unknowns, {} steps, median wall {:.4} s over {} run(s)",
+            scene.name,
+            first.unknowns,
+            first.steps,
+            wall,
+            times.len()
+        ));
+        runs.push((factor, first, wall));
+    }
+    let finest = runs.last().map(|r| r.1.rows.clone()).unwrap_or_default();
+    let levels = runs
+        .iter()
+        .enumerate()
+        .map(|(k, (factor, sim, wall))| Level {
+            factor: *factor,
+            unknowns: sim.unknowns,
+            steps: sim.steps,
+            newton_iterations: sim.newton_iterations,
+            wall_median_s: *wall,
+            error_vs_finest_c: max_probe_difference(&sim.rows, &finest),
+            change_to_next_c: runs
+                .get(k + 1)
+                .map(|next| max_probe_difference(&sim.rows, &next.1.rows)),
+            energy_residual_fraction: sim.energy_balance.residual_fraction,
+            rows: sim.rows.clone(),
+        })
+        .collect();
+    Ok(Study {
+        scene: scene.name.clone(),
+        levels,
+    })
+}
+
+/// The study as a Markdown table.
+pub fn markdown_table(study: &Study) -> String {
+    let mut s = format!(
+        "#### {}\n\n| level | unknowns | steps | Newton its | wall (median, s) | core err (°C) | z2mm err (°C) | top err (°C) | max change to next level (°C) | energy residual |\n|---|---|---|---|---|---|---|---|---|---|\n",
+        study.scene
+    );
+    for l in &study.levels {
+        let next = match l.change_to_next_c {
+            Some(c) => format!("{:.4} / {:.4} / {:.4}", c[0], c[1], c[2]),
+            None => "reference".into(),
+        };
+        s.push_str(&format!(
+            "| ×{} | {} | {} | {} | {:.4} | {:.4} | {:.4} | {:.4} | {} | {:.2e} |\n",
+            l.factor,
+            l.unknowns,
+            l.steps,
+            l.newton_iterations,
+            l.wall_median_s,
+            l.error_vs_finest_c[0],
+            l.error_vs_finest_c[1],
+            l.error_vs_finest_c[2],
+            next,
+            l.energy_residual_fraction
+        ));
+    }
+    s
+}

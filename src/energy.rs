@@ -1,0 +1,103 @@
+//! Energy bookkeeping: supplied by the hob, stored in pan and product, lost to air, taken by
+//! evaporation (Sect. 5.3). Every flux is integrated in time with the same weights the time
+//! integrator applies to it, so the balance closes to the Newton tolerance and round-off.
+
+use serde::Serialize;
+
+/// Instantaneous heat rates at one state (W).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct HeatRates {
+    /// Electrical power drawn by the hob.
+    pub hob_w: f64,
+    /// Power deposited in the pan (efficiency × hob power).
+    pub deposited_w: f64,
+    /// Heat from a prescribed pan into the product (no pan simulated).
+    pub prescribed_contact_w: f64,
+    /// Heat crossing the pan–product contact into the product.
+    pub contact_w: f64,
+    /// Convective loss of the pan.
+    pub pan_air_loss_w: f64,
+    /// Convective loss of the product.
+    pub product_air_loss_w: f64,
+    /// Evaporation heat sink at the contact.
+    pub evaporation_w: f64,
+}
+
+impl HeatRates {
+    /// Linear combination `a·self + b·other`.
+    pub fn combine(&self, a: f64, other: &HeatRates, b: f64) -> HeatRates {
+        HeatRates {
+            hob_w: a * self.hob_w + b * other.hob_w,
+            deposited_w: a * self.deposited_w + b * other.deposited_w,
+            prescribed_contact_w: a * self.prescribed_contact_w + b * other.prescribed_contact_w,
+            contact_w: a * self.contact_w + b * other.contact_w,
+            pan_air_loss_w: a * self.pan_air_loss_w + b * other.pan_air_loss_w,
+            product_air_loss_w: a * self.product_air_loss_w + b * other.product_air_loss_w,
+            evaporation_w: a * self.evaporation_w + b * other.evaporation_w,
+        }
+    }
+}
+
+/// Cumulative energies since the hob was switched on (J).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct EnergyLedger {
+    pub hob_j: f64,
+    pub deposited_j: f64,
+    pub prescribed_contact_j: f64,
+    pub contact_j: f64,
+    pub pan_air_loss_j: f64,
+    pub product_air_loss_j: f64,
+    pub evaporation_j: f64,
+    /// Enthalpy of the pan at switch-on (J, relative to 0 °C).
+    pub pan_initial_j: f64,
+    /// Enthalpy of the product at switch-on (J, relative to 0 °C).
+    pub product_initial_j: f64,
+}
+
+impl EnergyLedger {
+    /// Adds `dt`-weighted rates (J per W).
+    pub fn accumulate(&mut self, rates: &HeatRates, dt_s: f64) {
+        self.hob_j += rates.hob_w * dt_s;
+        self.deposited_j += rates.deposited_w * dt_s;
+        self.prescribed_contact_j += rates.prescribed_contact_w * dt_s;
+        self.contact_j += rates.contact_w * dt_s;
+        self.pan_air_loss_j += rates.pan_air_loss_w * dt_s;
+        self.product_air_loss_j += rates.product_air_loss_w * dt_s;
+        self.evaporation_j += rates.evaporation_w * dt_s;
+    }
+
+    /// Energy brought into the system (J): deposited by the hob or delivered by a prescribed pan.
+    pub fn supplied_j(&self) -> f64 {
+        self.deposited_j + self.prescribed_contact_j
+    }
+
+    /// The balance at stored enthalpies `pan_j`, `product_j`.
+    pub fn balance(&self, pan_j: f64, product_j: f64) -> EnergyBalance {
+        let stored = (pan_j - self.pan_initial_j) + (product_j - self.product_initial_j);
+        let lost = self.pan_air_loss_j + self.product_air_loss_j;
+        let residual = self.supplied_j() - stored - lost - self.evaporation_j;
+        let supplied = self.supplied_j();
+        EnergyBalance {
+            supplied_j: supplied,
+            stored_pan_j: pan_j - self.pan_initial_j,
+            stored_product_j: product_j - self.product_initial_j,
+            lost_to_air_j: lost,
+            evaporation_j: self.evaporation_j,
+            residual_j: residual,
+            residual_fraction: if supplied.abs() > 0.0 { residual / supplied } else { 0.0 },
+        }
+    }
+}
+
+/// Supplied = stored + lost to air + evaporation + residual (J).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct EnergyBalance {
+    pub supplied_j: f64,
+    pub stored_pan_j: f64,
+    pub stored_product_j: f64,
+    pub lost_to_air_j: f64,
+    pub evaporation_j: f64,
+    pub residual_j: f64,
+    /// residual / supplied (–).
+    pub residual_fraction: f64,
+}

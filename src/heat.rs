@@ -1,0 +1,169 @@
+//! The energy equation (Eq. 16) on one Q9 element, in enthalpy form.
+//!
+//! For test function N_i the element contributes
+//! $$ R_i = c_H \int_\Omega H(T)\,N_i\,d\Omega + c_F \int_\Omega k(T)\,\nabla T\cdot\nabla N_i\,d\Omega $$
+//! with dΩ = 2πr dr dz. The time integrator sets c_H (a₀/Δt) and c_F (θ). Writing the storage term
+//! as ∂H/∂t instead of ρc ∂T/∂t keeps the discrete energy balance exact when ρc depends on T.
+//! The convective term of Eq. 16 (water flux carrying heat) joins with the moisture field.
+
+use nalgebra::{SMatrix, SVector};
+
+use crate::element::{axisymmetric_measure, q9_point, DegenerateElement};
+use crate::material::Material;
+use crate::quadrature::{tensor_points, GAUSS_3};
+
+/// Element vectors and Jacobian of the energy equation.
+#[derive(Debug, Clone)]
+pub struct ElementHeat {
+    /// ∫ H(T) N_i dΩ (J/m³·m³ = J), the enthalpy moments.
+    pub enthalpy_moment: SVector<f64, 9>,
+    /// ∫ k ∇T·∇N_i dΩ (W), the conduction flux.
+    pub conduction: SVector<f64, 9>,
+    /// ∂(c_H·moment + c_F·conduction)/∂T_j.
+    pub jacobian: SMatrix<f64, 9, 9>,
+}
+
+impl Default for ElementHeat {
+    fn default() -> Self {
+        ElementHeat {
+            enthalpy_moment: SVector::zeros(),
+            conduction: SVector::zeros(),
+            jacobian: SMatrix::zeros(),
+        }
+    }
+}
+
+/// Evaluates the element terms at nodal temperatures `temps` (K) and water fractions `water`.
+///
+/// `capacity_coefficient` multiplies the storage Jacobian, `flux_coefficient` the conduction
+/// Jacobian (the vectors are returned unscaled). With `exact_jacobian` false the nonsymmetric
+/// term ∂k/∂T N_j ∇T·∇N_i is left out, leaving a symmetric positive-definite matrix.
+#[allow(clippy::too_many_arguments)] // the kernel's inputs are all distinct physical quantities
+pub fn element_heat(
+    coords: &[[f64; 2]; 9],
+    temps: &[f64; 9],
+    water: &[f64; 9],
+    material: &Material,
+    capacity_coefficient: f64,
+    flux_coefficient: f64,
+    exact_jacobian: bool,
+    out: &mut ElementHeat,
+) -> Result<(), DegenerateElement> {
+    out.enthalpy_moment.fill(0.0);
+    out.conduction.fill(0.0);
+    out.jacobian.fill(0.0);
+    for (xi, eta, w) in tensor_points(GAUSS_3) {
+        let p = q9_point(coords, xi, eta)?;
+        let dv = axisymmetric_measure(p.r, p.det_jacobian, w);
+        let (mut t, mut phi, mut gr, mut gz) = (0.0, 0.0, 0.0, 0.0);
+        for a in 0..9 {
+            t += p.shape[a] * temps[a];
+            phi += p.shape[a] * water[a];
+            gr += p.gradient[a][0] * temps[a];
+            gz += p.gradient[a][1] * temps[a];
+        }
+        let s = material.state(t, phi);
+        let cap = capacity_coefficient * s.heat_capacity_j_m3k * dv;
+        let k = flux_coefficient * s.conductivity_w_mk * dv;
+        let dk = if exact_jacobian {
+            flux_coefficient * s.conductivity_slope_w_mk2 * dv
+        } else {
+            0.0
+        };
+        for i in 0..9 {
+            let (ni, gi) = (p.shape[i], p.gradient[i]);
+            let grad_t_dot_gi = gr * gi[0] + gz * gi[1];
+            out.enthalpy_moment[i] += s.enthalpy_j_m3 * ni * dv;
+            out.conduction[i] += s.conductivity_w_mk * grad_t_dot_gi * dv;
+            for j in 0..9 {
+                let (nj, gj) = (p.shape[j], p.gradient[j]);
+                out.jacobian[(i, j)] += cap * ni * nj + k * (gi[0] * gj[0] + gi[1] * gj[1]) + dk * nj * grad_t_dot_gi;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// ∫ N_i dΩ over the element (m³): distributes a uniform volumetric source.
+pub fn element_volume_weights(coords: &[[f64; 2]; 9]) -> Result<[f64; 9], DegenerateElement> {
+    let mut out = [0.0; 9];
+    for (xi, eta, w) in tensor_points(GAUSS_3) {
+        let p = q9_point(coords, xi, eta)?;
+        let dv = axisymmetric_measure(p.r, p.det_jacobian, w);
+        for a in 0..9 {
+            out[a] += p.shape[a] * dv;
+        }
+    }
+    Ok(out)
+}
+
+/// ∫ f(r, z) N_i dΩ over the element, for manufactured sources.
+pub fn element_load(coords: &[[f64; 2]; 9], f: impl Fn(f64, f64) -> f64) -> Result<[f64; 9], DegenerateElement> {
+    let mut out = [0.0; 9];
+    for (xi, eta, w) in tensor_points(GAUSS_3) {
+        let p = q9_point(coords, xi, eta)?;
+        let dv = axisymmetric_measure(p.r, p.det_jacobian, w);
+        let value = f(p.r, p.z);
+        for a in 0..9 {
+            out[a] += value * p.shape[a] * dv;
+        }
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn coords() -> [[f64; 2]; 9] {
+        let (r0, r1, z0, z1) = (0.0, 0.01, 0.0, 0.004);
+        let (rm, zm) = ((r0 + r1) / 2.0, (z0 + z1) / 2.0);
+        [
+            [r0, z0],
+            [r1, z0],
+            [r1, z1],
+            [r0, z1],
+            [rm, z0],
+            [r1, zm],
+            [rm, z1],
+            [r0, zm],
+            [rm, zm],
+        ]
+    }
+
+    #[test]
+    fn jacobian_matches_finite_differences() {
+        let material = Material::Meat {
+            solid_density_kg_m3: 1330.0,
+            conductivity_g: 0.3,
+        };
+        let temps: [f64; 9] = std::array::from_fn(|a| 300.0 + 7.0 * a as f64 + (a * a) as f64);
+        let water = [0.75; 9];
+        let (ch, cf) = (3.0, 0.7);
+        let mut base = ElementHeat::default();
+        element_heat(&coords(), &temps, &water, &material, ch, cf, true, &mut base).unwrap();
+        let residual = |e: &ElementHeat| ch * e.enthalpy_moment + cf * e.conduction;
+        let h = 1e-4;
+        for j in 0..9 {
+            let (mut tp, mut tm) = (temps, temps);
+            tp[j] += h;
+            tm[j] -= h;
+            let (mut ep, mut em) = (ElementHeat::default(), ElementHeat::default());
+            element_heat(&coords(), &tp, &water, &material, ch, cf, true, &mut ep).unwrap();
+            element_heat(&coords(), &tm, &water, &material, ch, cf, true, &mut em).unwrap();
+            let fd = (residual(&ep) - residual(&em)) / (2.0 * h);
+            for i in 0..9 {
+                let scale = base.jacobian[(i, j)].abs().max(1e-6);
+                assert!((fd[i] - base.jacobian[(i, j)]).abs() < 1e-6 * scale, "J[{i},{j}]");
+            }
+        }
+    }
+
+    #[test]
+    fn uniform_temperature_has_no_conduction_flux() {
+        let material = Material::Gel;
+        let mut e = ElementHeat::default();
+        element_heat(&coords(), &[350.0; 9], &[1.0; 9], &material, 1.0, 1.0, true, &mut e).unwrap();
+        assert!(e.conduction.abs().max() < 1e-15);
+    }
+}

@@ -1,0 +1,48 @@
+//! hobtwin: a real-time digital twin of a burger frying in a pan on an induction hob.
+//!
+//! The model is the axisymmetric finite-element model of Hernández-Alhambra et al. (the paper in
+//! `../shared/paper/burger-pan-frying.md`; equation numbers refer to it): heat in pan and
+//! product joined by a contact conductance, the evaporation sink at the contact, convection, and
+//! the hob's frying-sensor control.
+//!
+//! # Layout
+//! - FE building blocks: [`quadrature`], [`element`] (Q9 and its edge; the 2πr measure),
+//!   [`mesh`] (structured graded two-body mesh), [`assembly`] (sparsity once, scatter),
+//!   [`solver`] (sparse LU, symbolic factorisation once).
+//! - Physics: [`material`] (Eqs. 17–23), [`heat`] (Eq. 16), boundary laws [`contact`] (Eq. 24),
+//!   [`evaporation`] (Eqs. 25–26), [`convection`] (Eq. 27), [`hob`] (Eq. 29), and [`energy`]
+//!   bookkeeping.
+//! - The twin: [`scene`] (TOML scenes, validated once), [`twin`] (`Model`, `TwinState`,
+//!   `Twin::step`), [`simulate`] (offline runs, CSV), [`bench`] (refinement studies and timing),
+//!   [`analytical`] (closed-form reference solutions).
+
+// FE kernels index shape functions, nodes and local matrices in lockstep; index loops say that best.
+#![allow(clippy::needless_range_loop)]
+
+pub mod analytical;
+pub mod assembly;
+pub mod bench;
+pub mod contact;
+pub mod convection;
+pub mod element;
+pub mod energy;
+pub mod evaporation;
+pub mod heat;
+pub mod hob;
+pub mod material;
+pub mod mesh;
+pub mod quadrature;
+pub mod scene;
+pub mod simulate;
+pub mod solver;
+pub mod twin;
+
+pub use scene::Scene;
+pub use twin::{Inputs, Outputs, Twin, TwinError, TwinState};
+
+// What crosses threads in the live service must be Send.
+const _: () = {
+    const fn assert_send<T: Send>() {}
+    assert_send::<Twin>();
+    assert_send::<TwinState>();
+};

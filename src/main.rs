@@ -1,0 +1,169 @@
+//! The `hobtwin` command line.
+
+use std::fs::File;
+use std::io::{BufWriter, IsTerminal, Write};
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use clap::{Parser, Subcommand};
+
+use hobtwin::bench::{markdown_table, refinement_study};
+use hobtwin::scene::Scene;
+use hobtwin::simulate::{simulate, write_csv, Summary};
+
+#[derive(Parser)]
+#[command(
+    name = "hobtwin",
+    version,
+    about = "Digital twin of a burger frying in a pan on an induction hob"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Simulate a scene offline: preheat, place the product, cook for the scene's duration.
+    Simulate {
+        /// Scene file (TOML), e.g. twin-config/burger-f2.toml.
+        #[arg(long)]
+        scene: PathBuf,
+        /// Write a row every output interval (5 s by default) to this CSV file.
+        #[arg(long)]
+        csv: Option<PathBuf>,
+        /// Write the last row, cost figures, energy balance and the parsed scene as JSON.
+        #[arg(long)]
+        summary: Option<PathBuf>,
+    },
+    /// Refinement study and timing: wall time per cook against the probes' error relative to the
+    /// finest level.
+    Bench {
+        /// Scenes to study (default: the b1-f2 verification scene and burger-f2).
+        #[arg(long = "scene")]
+        scenes: Vec<PathBuf>,
+        /// Refinement factors (elements per direction and 1/Δt), ascending; the last is the reference.
+        #[arg(long, value_delimiter = ',', default_values_t = vec![1.0, 2.0, 4.0])]
+        factors: Vec<f64>,
+        /// Timed repeats per level (the median is reported).
+        #[arg(long, default_value_t = 5)]
+        repeats: usize,
+        /// Levels whose first run takes longer than this (s) are run only once.
+        #[arg(long, default_value_t = 5.0)]
+        max_timed_s: f64,
+        /// Also write the tables as Markdown to this file.
+        #[arg(long)]
+        markdown: Option<PathBuf>,
+    },
+}
+
+fn main() -> Result<()> {
+    tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "warn".into()))
+        .with_writer(std::io::stderr)
+        .init();
+    match Cli::parse().command {
+        Command::Simulate { scene, csv, summary } => run_simulate(scene, csv, summary),
+        Command::Bench {
+            scenes,
+            factors,
+            repeats,
+            max_timed_s,
+            markdown,
+        } => run_bench(scenes, factors, repeats, max_timed_s, markdown),
+    }
+}
+
+fn run_simulate(scene_path: PathBuf, csv: Option<PathBuf>, summary: Option<PathBuf>) -> Result<()> {
+    let scene = Scene::load(&scene_path)?;
+    let interactive = std::io::stderr().is_terminal();
+    let sim = simulate(&scene, |fraction| {
+        if interactive {
+            eprint!("\r  simulating {}: {:>3.0} %", scene.name, 100.0 * fraction);
+        }
+    })
+    .with_context(|| format!("simulating scene '{}'", scene_path.display()))?;
+    if interactive {
+        eprintln!();
+    }
+    if let Some(path) = &csv {
+        let mut out = BufWriter::new(File::create(path).with_context(|| format!("creating {}", path.display()))?);
+        write_csv(&sim.rows, &mut out)
+            .and_then(|_| out.flush())
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
+    if let Some(path) = &summary {
+        let text = serde_json::to_string_pretty(&Summary::new(&sim, &scene))?;
+        std::fs::write(path, text + "\n").with_context(|| format!("writing {}", path.display()))?;
+    }
+    let last = sim.rows.last().expect("at least one row");
+    let e = &sim.energy_balance;
+    println!(
+        "scene {} ({}): {} unknowns, {} steps, {} Newton iterations, wall {:.3} s",
+        scene.name,
+        scene_path.display(),
+        sim.unknowns,
+        sim.steps,
+        sim.newton_iterations,
+        sim.wall_time_s
+    );
+    println!("  preheat {:.1} s, then {:.0} s cooking", sim.preheat_s, last.t_s);
+    println!(
+        "  at t = {:.0} s: pan sensor {:.2} °C, core {:.2} °C, z2mm {:.2} °C, top {:.2} °C",
+        last.t_s, last.pan_sensor_c, last.core_c, last.z2mm_c, last.top_c
+    );
+    println!(
+        "  energy since placement: hob {:.2} kJ, absorbed by product {:.2} kJ",
+        last.energy_j / 1e3,
+        last.absorbed_energy_j / 1e3
+    );
+    println!(
+        "  energy since switch-on: supplied {:.2} kJ = stored {:.2} kJ (pan {:.2}, product {:.2}) + air {:.2} kJ + evaporation {:.2} kJ; residual {:.2e} of supplied",
+        e.supplied_j / 1e3,
+        (e.stored_pan_j + e.stored_product_j) / 1e3,
+        e.stored_pan_j / 1e3,
+        e.stored_product_j / 1e3,
+        e.lost_to_air_j / 1e3,
+        e.evaporation_j / 1e3,
+        e.residual_fraction
+    );
+    Ok(())
+}
+
+fn run_bench(
+    scenes: Vec<PathBuf>,
+    factors: Vec<f64>,
+    repeats: usize,
+    max_timed_s: f64,
+    markdown: Option<PathBuf>,
+) -> Result<()> {
+    anyhow::ensure!(!factors.is_empty(), "--factors needs at least one refinement factor");
+    anyhow::ensure!(
+        factors.windows(2).all(|w| w[1] > w[0]) && factors[0] > 0.0,
+        "--factors must be positive and ascending (got {factors:?})"
+    );
+    let scenes = if scenes.is_empty() {
+        vec![
+            PathBuf::from("twin-config/bench/b1-f2.toml"),
+            PathBuf::from("twin-config/burger-f2.toml"),
+        ]
+    } else {
+        scenes
+    };
+    let mut tables = String::new();
+    for path in &scenes {
+        let scene = Scene::load(path)?;
+        eprintln!("bench {} (factors {:?}, {} repeats)", path.display(), factors, repeats);
+        let study = refinement_study(&scene, &factors, repeats.max(1), max_timed_s, |line| {
+            eprintln!("{line}")
+        })?;
+        let table = markdown_table(&study);
+        println!("{table}");
+        tables.push_str(&table);
+        tables.push('\n');
+    }
+    if let Some(path) = markdown {
+        std::fs::write(&path, tables).with_context(|| format!("writing {}", path.display()))?;
+    }
+    Ok(())
+}

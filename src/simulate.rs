@@ -1,0 +1,199 @@
+//! Offline simulation of a scene: preheat, placement, and a row of outputs every
+//! `output_interval_s` of simulated time.
+
+use std::io::Write;
+use std::time::Instant;
+
+use serde::Serialize;
+
+use crate::energy::EnergyBalance;
+use crate::scene::Scene;
+use crate::twin::{Inputs, Twin, TwinError};
+
+/// The CSV columns, in order (Sect. 3.5–3.7 outputs; NaN where a field is not modelled yet).
+pub const CSV_COLUMNS: [&str; 15] = [
+    "t_s",
+    "pan_sensor_c",
+    "power_w",
+    "energy_j",
+    "core_c",
+    "z2mm_c",
+    "top_c",
+    "absorbed_energy_j",
+    "weight_loss_pct",
+    "evap_loss_pct",
+    "drip_loss_pct",
+    "shrinkage_pct",
+    "moisture_lower_pct",
+    "moisture_center_pct",
+    "moisture_upper_pct",
+];
+
+/// One output row.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Row {
+    /// Time since placement (s).
+    pub t_s: f64,
+    pub pan_sensor_c: f64,
+    pub power_w: f64,
+    /// Energy supplied by the hob since placement (J).
+    pub energy_j: f64,
+    pub core_c: f64,
+    pub z2mm_c: f64,
+    pub top_c: f64,
+    /// Product sensible-heat gain since placement (J).
+    pub absorbed_energy_j: f64,
+    pub weight_loss_pct: f64,
+    pub evap_loss_pct: f64,
+    pub drip_loss_pct: f64,
+    pub shrinkage_pct: f64,
+    pub moisture_lower_pct: f64,
+    pub moisture_center_pct: f64,
+    pub moisture_upper_pct: f64,
+}
+
+impl Row {
+    fn from_twin(twin: &Twin) -> Row {
+        let o = twin.outputs();
+        Row {
+            t_s: o.time_s,
+            pan_sensor_c: o.pan_sensor_c,
+            power_w: o.power_w,
+            energy_j: o.energy_j,
+            core_c: o.core_c,
+            z2mm_c: o.z2mm_c,
+            top_c: o.top_c,
+            absorbed_energy_j: o.absorbed_energy_j,
+            weight_loss_pct: f64::NAN,
+            evap_loss_pct: f64::NAN,
+            drip_loss_pct: f64::NAN,
+            shrinkage_pct: f64::NAN,
+            moisture_lower_pct: f64::NAN,
+            moisture_center_pct: f64::NAN,
+            moisture_upper_pct: f64::NAN,
+        }
+    }
+
+    /// The values in [`CSV_COLUMNS`] order.
+    pub fn values(&self) -> [f64; 15] {
+        [
+            self.t_s,
+            self.pan_sensor_c,
+            self.power_w,
+            self.energy_j,
+            self.core_c,
+            self.z2mm_c,
+            self.top_c,
+            self.absorbed_energy_j,
+            self.weight_loss_pct,
+            self.evap_loss_pct,
+            self.drip_loss_pct,
+            self.shrinkage_pct,
+            self.moisture_lower_pct,
+            self.moisture_center_pct,
+            self.moisture_upper_pct,
+        ]
+    }
+}
+
+/// The result of a simulation.
+#[derive(Debug, Clone, Serialize)]
+pub struct Simulation {
+    pub rows: Vec<Row>,
+    /// Wall time of the whole run, model build included (s).
+    pub wall_time_s: f64,
+    pub steps: usize,
+    pub unknowns: usize,
+    pub newton_iterations: usize,
+    /// Time from switch-on to placement (s).
+    pub preheat_s: f64,
+    pub energy_balance: EnergyBalance,
+}
+
+/// Runs `scene` from switch-on to `duration_s` after placement. `progress` is called with the
+/// fraction done after each row.
+pub fn simulate(scene: &Scene, mut progress: impl FnMut(f64)) -> Result<Simulation, TwinError> {
+    let start = Instant::now();
+    let mut twin = Twin::new(scene.clone())?;
+    twin.preheat_and_place()?;
+    let preheat_s = twin.state().clock_s;
+    let interval = scene.output_interval_s;
+    let count = (scene.duration_s / interval + 1e-9).floor() as usize;
+    let mut rows = Vec::with_capacity(count + 2);
+    rows.push(Row::from_twin(&twin));
+    let inputs = Inputs::default();
+    for k in 1..=count {
+        let target = k as f64 * interval;
+        twin.step(target - twin.outputs().time_s, &inputs)?;
+        rows.push(Row::from_twin(&twin));
+        progress(target / scene.duration_s);
+    }
+    let last = twin.outputs().time_s;
+    if scene.duration_s - last > 1e-9 * scene.duration_s {
+        twin.step(scene.duration_s - last, &inputs)?;
+        rows.push(Row::from_twin(&twin));
+    }
+    let stats = twin.state().stats;
+    Ok(Simulation {
+        rows,
+        wall_time_s: start.elapsed().as_secs_f64(),
+        steps: stats.steps,
+        unknowns: twin.model().unknowns(),
+        newton_iterations: stats.newton_iterations,
+        preheat_s,
+        energy_balance: twin.energy_balance(),
+    })
+}
+
+/// Writes the rows as CSV with the header of [`CSV_COLUMNS`].
+pub fn write_csv(rows: &[Row], out: &mut impl Write) -> std::io::Result<()> {
+    writeln!(out, "{}", CSV_COLUMNS.join(","))?;
+    for row in rows {
+        let fields: Vec<String> = row.values().iter().map(|v| format_number(*v)).collect();
+        writeln!(out, "{}", fields.join(","))?;
+    }
+    Ok(())
+}
+
+fn format_number(v: f64) -> String {
+    if v.is_nan() {
+        "NaN".into()
+    } else {
+        format!("{v:.6}")
+    }
+}
+
+/// The summary document: last row, cost, energy balance and the scene as parsed.
+#[derive(Debug, Serialize)]
+pub struct Summary<'a> {
+    pub last_row: std::collections::BTreeMap<&'static str, Option<f64>>,
+    pub wall_time_s: f64,
+    pub steps: usize,
+    pub unknowns: usize,
+    pub newton_iterations: usize,
+    pub preheat_s: f64,
+    pub energy_balance: &'a EnergyBalance,
+    pub scene: &'a Scene,
+}
+
+impl<'a> Summary<'a> {
+    pub fn new(sim: &'a Simulation, scene: &'a Scene) -> Summary<'a> {
+        let last = sim.rows.last().expect("a simulation has at least the placement row");
+        // JSON has no NaN: a value not modelled yet is null.
+        let last_row = CSV_COLUMNS
+            .iter()
+            .zip(last.values())
+            .map(|(&k, v)| (k, if v.is_finite() { Some(v) } else { None }))
+            .collect();
+        Summary {
+            last_row,
+            wall_time_s: sim.wall_time_s,
+            steps: sim.steps,
+            unknowns: sim.unknowns,
+            newton_iterations: sim.newton_iterations,
+            preheat_s: sim.preheat_s,
+            energy_balance: &sim.energy_balance,
+            scene,
+        }
+    }
+}

@@ -1,0 +1,1014 @@
+//! The twin: an immutable [`Model`] built once from a scene, a cheaply cloned [`TwinState`], and a
+//! work space; [`Twin::step`] advances the state by a wall-clock interval with measured or
+//! emulated [`Inputs`].
+//!
+//! Each step solves, by Newton's method with the exact Jacobian,
+//! $$ \frac{1}{\Delta t}\Big(a_0 M(T^{n+1}) + a_1 M(T^n) + a_2 M(T^{n-1})\Big) + \theta F(T^{n+1}) + (1-\theta) F(T^n) = 0 $$
+//! where M_i(T) = ∫ H(T) N_i dΩ and F gathers conduction, boundary fluxes and sources; (a, θ)
+//! select backward Euler, BDF2 or Crank–Nicolson.
+
+use std::sync::Arc;
+
+use serde::Serialize;
+
+use crate::assembly::{scatter_matrix, scatter_vector, SparsityPattern};
+use crate::contact::{contact_face, prescribed_contact_face};
+use crate::convection::convection_face;
+use crate::element::{axisymmetric_measure, edge_point, q9_shape};
+use crate::energy::{EnergyBalance, EnergyLedger, HeatRates};
+use crate::evaporation::{evaporation_face, EvaporationLaw};
+use crate::heat::{element_heat, element_volume_weights, ElementHeat};
+use crate::hob::FryingSensorControl;
+use crate::material::{Material, ZERO_CELSIUS_K};
+use crate::mesh::{Body, FaceKind, Geometry, Mesh, PanGeometry};
+use crate::quadrature::GAUSS_3;
+use crate::scene::{Integrator, PanConfig, Scene};
+use crate::solver::{LinearSolverKind, SolverError, SparseSolver, SymbolicFactorization};
+
+/// Height of the near-contact probe above the product's bottom (m), Sect. 3.5.
+pub const Z2MM_PROBE_HEIGHT_M: f64 = 0.002;
+
+/// Why the twin could not be built or advanced.
+#[derive(Debug, thiserror::Error)]
+pub enum TwinError {
+    #[error(
+        "Newton did not converge at t = {clock_s:.3} s after switch-on (step {step_s:.4} s): largest update \
+         {update_k:.3e} K after {iterations} iterations (tolerance {tolerance_k:.1e} K)"
+    )]
+    NotConverged {
+        clock_s: f64,
+        step_s: f64,
+        iterations: usize,
+        update_k: f64,
+        tolerance_k: f64,
+    },
+    #[error("element {element} ({body:?}) is degenerate or inverted: det J = {det_jacobian:.3e}")]
+    DegenerateElement {
+        element: usize,
+        body: Body,
+        det_jacobian: f64,
+    },
+    #[error("linear solve failed at t = {clock_s:.3} s: {source}")]
+    Solver { clock_s: f64, source: SolverError },
+    #[error("invalid input: {0}")]
+    InvalidInput(String),
+    #[error("the product is already placed")]
+    AlreadyPlaced,
+}
+
+/// Measured or emulated inputs, held constant over a step.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Inputs {
+    /// Measured pan temperature (K): the contact temperature when the pan is not simulated.
+    pub pan_temperature_k: Option<f64>,
+    /// Measured hob power (W): drives the simulated pan instead of the control law.
+    pub power_w: Option<f64>,
+    /// New objective pan temperature T°_pan for the control law (K).
+    pub setpoint_k: Option<f64>,
+}
+
+/// What the twin reports after a step (°C at the edge).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Outputs {
+    /// Time since the product was placed (s); negative during preheat.
+    pub time_s: f64,
+    /// Time since the hob was switched on (s).
+    pub clock_s: f64,
+    pub placed: bool,
+    /// Pan thermocouple: bottom face at r = 0 (°C), or the prescribed/measured pan temperature.
+    pub pan_sensor_c: f64,
+    /// Hob power (W); NaN without a hob.
+    pub power_w: f64,
+    /// Energy the hob supplied since placement (J); NaN without a hob.
+    pub energy_j: f64,
+    /// Core: r = 0, mid-height (10 mm above the bottom for the paper's 20 mm product) (°C).
+    pub core_c: f64,
+    /// r = 0, 2 mm above the bottom (°C).
+    pub z2mm_c: f64,
+    /// Area-weighted mean of the top face (°C).
+    pub top_c: f64,
+    /// The product's sensible-heat gain since placement (J), Sect. 5.3.
+    pub absorbed_energy_j: f64,
+    /// Energy balance residual / energy supplied since switch-on (–).
+    pub energy_residual_fraction: f64,
+}
+
+/// Counters of the numerical work done.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct SolverStats {
+    pub steps: usize,
+    pub newton_iterations: usize,
+}
+
+/// Interpolation of the temperature field at a fixed point.
+#[derive(Debug, Clone)]
+struct PointProbe {
+    nodes: [usize; 9],
+    shape: [f64; 9],
+}
+
+impl PointProbe {
+    fn value(&self, field: &[f64]) -> f64 {
+        self.nodes.iter().zip(&self.shape).map(|(&n, &s)| s * field[n]).sum()
+    }
+}
+
+/// The hob's part of the model.
+#[derive(Debug, Clone)]
+struct HobModel {
+    control: FryingSensorControl,
+    efficiency: f64,
+    sensor_node: usize,
+    /// (node, ∫N dΩ / V_pan, position of (node, sensor) in the matrix when the exact Jacobian
+    /// is assembled; with Cholesky the rank-one sensor column is applied by Sherman–Morrison).
+    power_distribution: Vec<(usize, f64, Option<usize>)>,
+}
+
+/// Positions of one contact face's matrix entries.
+#[derive(Debug, Clone)]
+#[allow(clippy::large_enum_variant)] // one per contact face, built once
+enum ContactPositions {
+    /// Pan face nodes then product face nodes.
+    Coupled {
+        nodes: [usize; 6],
+        positions: [[usize; 6]; 6],
+    },
+    Prescribed {
+        nodes: [usize; 3],
+        positions: [[usize; 3]; 3],
+    },
+}
+
+/// Everything fixed for a scene: mesh, materials, boundary laws, sparsity and symbolic factorisation.
+#[derive(Debug)]
+pub struct Model {
+    pub scene: Scene,
+    pub mesh: Mesh,
+    product_material: Material,
+    pan_material: Option<Material>,
+    pattern: SparsityPattern,
+    element_positions: Vec<[[usize; 9]; 9]>,
+    face_positions: Vec<[[usize; 3]; 3]>,
+    contact_positions: Vec<ContactPositions>,
+    symbolic: SymbolicFactorization,
+    hob: Option<HobModel>,
+    prescribed_pan_k: Option<f64>,
+    evaporation: Option<EvaporationLaw>,
+    ambient_k: f64,
+    h_w_m2k: f64,
+    pan_bottom_h_w_m2k: f64,
+    hc_w_m2k: f64,
+    core: PointProbe,
+    z2mm: PointProbe,
+    /// (node, weight) with Σ weight = 1: the area-weighted mean of the top face.
+    top_weights: Vec<(usize, f64)>,
+}
+
+impl Model {
+    /// Builds the model of a validated scene.
+    pub fn new(scene: Scene) -> Result<Model, TwinError> {
+        let (pan_geometry, pan_material) = match &scene.pan {
+            PanConfig::Simulated {
+                radius_m,
+                thickness_m,
+                density_kg_m3,
+                specific_heat_j_kgk,
+                conductivity_w_mk,
+                ..
+            } => (
+                Some(PanGeometry {
+                    radius_m: *radius_m,
+                    thickness_m: *thickness_m,
+                }),
+                Some(Material::Constant {
+                    density_kg_m3: *density_kg_m3,
+                    specific_heat_j_kgk: *specific_heat_j_kgk,
+                    conductivity_w_mk: *conductivity_w_mk,
+                }),
+            ),
+            PanConfig::Prescribed { .. } => (None, None),
+        };
+        let geometry = Geometry {
+            product_radius_m: scene.product.radius_m,
+            product_height_m: scene.product.height_m,
+            pan: pan_geometry,
+        };
+        let mesh = Mesh::build(&geometry, &scene.mesh.spec());
+        let n = mesh.node_count();
+
+        for e in 0..mesh.elements.len() {
+            if let Err(d) = crate::element::q9_point(&mesh.element_coords(e), 0.0, 0.0) {
+                return Err(TwinError::DegenerateElement {
+                    element: e,
+                    body: mesh.element_body[e],
+                    det_jacobian: d.det_jacobian,
+                });
+            }
+        }
+
+        // Sparsity: element blocks, contact blocks, and the sensor column of the power law.
+        let mut pairs: Vec<(usize, usize)> = Vec::new();
+        for el in &mesh.elements {
+            for &a in el {
+                for &b in el {
+                    pairs.push((a, b));
+                }
+            }
+        }
+        for c in &mesh.contact {
+            if let Some(pan) = c.pan {
+                for &a in pan.iter().chain(&c.product) {
+                    for &b in pan.iter().chain(&c.product) {
+                        pairs.push((a, b));
+                    }
+                }
+            }
+        }
+        let solver_kind = scene.time.linear_solver;
+        if let (Some(sensor), LinearSolverKind::Lu) = (mesh.pan_sensor_node, solver_kind) {
+            for i in mesh.pan_nodes.clone() {
+                pairs.push((i, sensor));
+            }
+        }
+        let pattern = SparsityPattern::from_pairs(n, pairs);
+        let element_positions = mesh.elements.iter().map(|el| pattern.block_positions(el, el)).collect();
+        let face_positions = mesh
+            .faces
+            .iter()
+            .map(|f| pattern.block_positions(&f.nodes, &f.nodes))
+            .collect();
+        let contact_positions = mesh
+            .contact
+            .iter()
+            .map(|c| match c.pan {
+                Some(pan) => {
+                    let nodes = [pan[0], pan[1], pan[2], c.product[0], c.product[1], c.product[2]];
+                    ContactPositions::Coupled {
+                        nodes,
+                        positions: pattern.block_positions(&nodes, &nodes),
+                    }
+                }
+                None => ContactPositions::Prescribed {
+                    nodes: c.product,
+                    positions: pattern.block_positions(&c.product, &c.product),
+                },
+            })
+            .collect();
+        let symbolic = SymbolicFactorization::new(&pattern, solver_kind)
+            .map_err(|source| TwinError::Solver { clock_s: 0.0, source })?;
+
+        let hob = match (&scene.hob, mesh.pan_sensor_node) {
+            (Some(h), Some(sensor)) => {
+                let mut weights = vec![0.0; n];
+                for (e, el) in mesh.elements.iter().enumerate() {
+                    if mesh.element_body[e] == Body::Pan {
+                        let w = element_volume_weights(&mesh.element_coords(e)).expect("checked above");
+                        scatter_vector(&mut weights, el, &w);
+                    }
+                }
+                let volume: f64 = weights.iter().sum();
+                let power_distribution = mesh
+                    .pan_nodes
+                    .clone()
+                    .map(|i| {
+                        (
+                            i,
+                            weights[i] / volume,
+                            pattern
+                                .position(i, sensor)
+                                .filter(|_| solver_kind == LinearSolverKind::Lu),
+                        )
+                    })
+                    .collect();
+                Some(HobModel {
+                    control: FryingSensorControl {
+                        gain_w_per_k: h.gain_w_per_k,
+                        max_power_w: h.max_power_w,
+                        target_k: h.target_c + ZERO_CELSIUS_K,
+                    },
+                    efficiency: h.efficiency,
+                    sensor_node: sensor,
+                    power_distribution,
+                })
+            }
+            _ => None,
+        };
+        let prescribed_pan_k = match scene.pan {
+            PanConfig::Prescribed { temperature_c } => Some(temperature_c + ZERO_CELSIUS_K),
+            PanConfig::Simulated { .. } => None,
+        };
+
+        let probe = |r: f64, z: f64| {
+            let (e, xi, eta) = mesh.product_block.locate(r, z).expect("probe inside the product");
+            PointProbe {
+                nodes: mesh.elements[e],
+                shape: q9_shape(xi, eta),
+            }
+        };
+        let core = probe(0.0, scene.product.height_m / 2.0);
+        let z2mm = probe(0.0, Z2MM_PROBE_HEIGHT_M.min(scene.product.height_m));
+        let mut top = vec![0.0; n];
+        for f in mesh.faces.iter().filter(|f| f.kind == FaceKind::ProductTop) {
+            let coords = mesh.edge_coords(&f.nodes);
+            for (&s, &w) in GAUSS_3.points.iter().zip(GAUSS_3.weights) {
+                let p = edge_point(&coords, s);
+                let da = axisymmetric_measure(p.r, p.length_jacobian, w);
+                for a in 0..3 {
+                    top[f.nodes[a]] += p.shape[a] * da;
+                }
+            }
+        }
+        let top_area: f64 = top.iter().sum();
+        let top_weights = top
+            .iter()
+            .enumerate()
+            .filter(|(_, w)| **w != 0.0)
+            .map(|(i, w)| (i, w / top_area))
+            .collect();
+
+        Ok(Model {
+            product_material: scene.product.material.material(),
+            pan_material,
+            element_positions,
+            face_positions,
+            contact_positions,
+            symbolic,
+            hob,
+            prescribed_pan_k,
+            evaporation: scene.evaporation.as_ref().map(|e| EvaporationLaw {
+                rate_constant_per_s: e.rate_constant_per_s,
+                water_layer_thickness_m: e.water_layer_thickness_m,
+                latent_heat_j_kg: e.latent_heat_j_kg,
+            }),
+            ambient_k: scene.air.temperature_c + ZERO_CELSIUS_K,
+            h_w_m2k: scene.air.h_w_m2k,
+            pan_bottom_h_w_m2k: scene.air.pan_bottom_h_w_m2k.unwrap_or(scene.air.h_w_m2k),
+            hc_w_m2k: scene.contact.conductance_w_m2k,
+            core,
+            z2mm,
+            top_weights,
+            pattern,
+            mesh,
+            scene,
+        })
+    }
+
+    /// Number of temperature unknowns.
+    pub fn unknowns(&self) -> usize {
+        self.mesh.node_count()
+    }
+
+    fn material(&self, e: usize) -> &Material {
+        match self.mesh.element_body[e] {
+            Body::Pan => self.pan_material.as_ref().expect("pan elements imply a pan material"),
+            Body::Product => &self.product_material,
+        }
+    }
+}
+
+/// The time-integration weights of one step (see the module docs).
+#[derive(Debug, Clone, Copy)]
+struct StepWeights {
+    a0: f64,
+    a1: f64,
+    a2: f64,
+    theta: f64,
+}
+
+impl StepWeights {
+    fn choose(integrator: Integrator, steps_since_restart: usize, ratio: f64) -> StepWeights {
+        const BACKWARD_EULER: StepWeights = StepWeights {
+            a0: 1.0,
+            a1: -1.0,
+            a2: 0.0,
+            theta: 1.0,
+        };
+        match integrator {
+            Integrator::BackwardEuler => BACKWARD_EULER,
+            Integrator::Bdf2 if steps_since_restart >= 1 => {
+                let w = ratio;
+                StepWeights {
+                    a0: (1.0 + 2.0 * w) / (1.0 + w),
+                    a1: -(1.0 + w),
+                    a2: w * w / (1.0 + w),
+                    theta: 1.0,
+                }
+            }
+            Integrator::CrankNicolson if steps_since_restart >= 2 => StepWeights {
+                a0: 1.0,
+                a1: -1.0,
+                a2: 0.0,
+                theta: 0.5,
+            },
+            _ => BACKWARD_EULER,
+        }
+    }
+}
+
+/// The evolving state of a twin; cloning it forks the twin.
+#[derive(Debug, Clone)]
+pub struct TwinState {
+    /// Time since the hob was switched on (s).
+    pub clock_s: f64,
+    /// Clock time at which the product was placed (s).
+    pub placed_at_s: Option<f64>,
+    /// Nodal temperatures (K).
+    pub temperature_k: Vec<f64>,
+    /// Nodal water volume fractions φ_w (–); constant until moisture transport is modelled.
+    pub water_fraction: Vec<f64>,
+    /// Objective pan temperature of the control law (K).
+    pub target_k: f64,
+    previous_temperature_k: Vec<f64>,
+    /// M(T^n) and M(T^{n−1}).
+    moment: Vec<f64>,
+    previous_moment: Vec<f64>,
+    /// F(T^n), for Crank–Nicolson.
+    flux: Vec<f64>,
+    last_step_s: f64,
+    next_step_s: f64,
+    steps_since_restart: usize,
+    /// Rates at T^n and the last step's energy increments (for the BDF2-consistent ledger).
+    rates: HeatRates,
+    last_increment: HeatRates,
+    pub ledger: EnergyLedger,
+    ledger_at_placement: EnergyLedger,
+    product_enthalpy_at_placement_j: f64,
+    pub stats: SolverStats,
+}
+
+struct Workspace {
+    values: Vec<f64>,
+    residual: Vec<f64>,
+    moment: Vec<f64>,
+    flux: Vec<f64>,
+    history: Vec<f64>,
+    candidate: Vec<f64>,
+    element: ElementHeat,
+    /// The sensor column u of the Jacobian (J = A + u e_sᵀ) and A⁻¹u, for Cholesky.
+    power_column: Vec<f64>,
+    power_column_active: bool,
+    power_column_solution: Vec<f64>,
+    solver: SparseSolver,
+}
+
+impl Workspace {
+    fn new(model: &Model) -> Workspace {
+        let n = model.unknowns();
+        Workspace {
+            values: vec![0.0; model.pattern.nonzeros()],
+            residual: vec![0.0; n],
+            moment: vec![0.0; n],
+            flux: vec![0.0; n],
+            history: vec![0.0; n],
+            candidate: vec![0.0; n],
+            element: ElementHeat::default(),
+            power_column: vec![0.0; n],
+            power_column_active: false,
+            power_column_solution: vec![0.0; n],
+            solver: SparseSolver::new(model.symbolic.clone()),
+        }
+    }
+}
+
+/// A digital twin of one pan and product.
+pub struct Twin {
+    model: Arc<Model>,
+    state: TwinState,
+    work: Workspace,
+}
+
+impl Twin {
+    /// Builds the model of `scene` and the state at switch-on (pan and product at their initial
+    /// temperatures, product not yet placed).
+    pub fn new(scene: Scene) -> Result<Twin, TwinError> {
+        Ok(Twin::from_model(Arc::new(Model::new(scene)?)))
+    }
+
+    /// A twin at switch-on sharing an already built model.
+    pub fn from_model(model: Arc<Model>) -> Twin {
+        let n = model.unknowns();
+        let scene = &model.scene;
+        let mut temperature_k = vec![scene.product_initial_temperature_k(); n];
+        if let PanConfig::Simulated {
+            initial_temperature_c, ..
+        } = scene.pan
+        {
+            for t in &mut temperature_k[model.mesh.pan_nodes.clone()] {
+                *t = initial_temperature_c + ZERO_CELSIUS_K;
+            }
+        }
+        let water_fraction = vec![scene.product.water_volume_fraction; n];
+        let target_k = model.hob.as_ref().map_or(f64::NAN, |h| h.control.target_k);
+        let mut work = Workspace::new(&model);
+        let mut state = TwinState {
+            clock_s: 0.0,
+            placed_at_s: None,
+            previous_temperature_k: temperature_k.clone(),
+            temperature_k,
+            water_fraction,
+            target_k,
+            moment: vec![0.0; n],
+            previous_moment: vec![0.0; n],
+            flux: vec![0.0; n],
+            last_step_s: 0.0,
+            next_step_s: scene.time.first_step_s,
+            steps_since_restart: 0,
+            rates: HeatRates::default(),
+            last_increment: HeatRates::default(),
+            ledger: EnergyLedger::default(),
+            ledger_at_placement: EnergyLedger::default(),
+            product_enthalpy_at_placement_j: 0.0,
+            stats: SolverStats::default(),
+        };
+        let temps = state.temperature_k.clone();
+        let rates = assemble(
+            &model,
+            &state,
+            &temps,
+            StepWeights {
+                a0: 0.0,
+                a1: 0.0,
+                a2: 0.0,
+                theta: 1.0,
+            },
+            1.0,
+            &Inputs::default(),
+            &mut work,
+        )
+        .expect("elements were checked when the model was built");
+        state.moment.copy_from_slice(&work.moment);
+        state.previous_moment.copy_from_slice(&work.moment);
+        state.flux.copy_from_slice(&work.flux);
+        state.rates = rates;
+        let (pan_j, product_j) = stored_enthalpy(&model, &state.moment);
+        state.ledger.pan_initial_j = pan_j;
+        state.ledger.product_initial_j = product_j;
+        Twin { model, state, work }
+    }
+
+    /// An independent twin with a copy of this one's state (e.g. for forecasting).
+    pub fn fork(&self) -> Twin {
+        Twin {
+            model: self.model.clone(),
+            state: self.state.clone(),
+            work: Workspace::new(&self.model),
+        }
+    }
+
+    pub fn model(&self) -> &Arc<Model> {
+        &self.model
+    }
+
+    pub fn state(&self) -> &TwinState {
+        &self.state
+    }
+
+    /// Places the product on the pan: contact, evaporation and the product's convection start, and
+    /// the step size restarts from `first_step_s` to resolve the thin boundary layer.
+    pub fn place_product(&mut self) -> Result<(), TwinError> {
+        if self.state.placed_at_s.is_some() {
+            return Err(TwinError::AlreadyPlaced);
+        }
+        let s = &mut self.state;
+        s.placed_at_s = Some(s.clock_s);
+        s.steps_since_restart = 0;
+        s.next_step_s = self.model.scene.time.first_step_s;
+        s.ledger_at_placement = s.ledger;
+        s.product_enthalpy_at_placement_j = stored_enthalpy(&self.model, &s.moment).1;
+        // Rates at the placement instant (contact now active) for Crank–Nicolson's explicit half.
+        let temps = s.temperature_k.clone();
+        let rates = assemble(
+            &self.model,
+            &self.state,
+            &temps,
+            StepWeights {
+                a0: 0.0,
+                a1: 0.0,
+                a2: 0.0,
+                theta: 1.0,
+            },
+            1.0,
+            &Inputs::default(),
+            &mut self.work,
+        )?;
+        self.state.flux.copy_from_slice(&self.work.flux);
+        self.state.rates = rates;
+        Ok(())
+    }
+
+    /// Runs the scene's preheat of the empty pan with the control law, then places the product.
+    pub fn preheat_and_place(&mut self) -> Result<(), TwinError> {
+        if let Some(h) = self.model.scene.hob.clone() {
+            match h.preheat_within_c {
+                None if h.preheat_s > 0.0 => {
+                    self.step(h.preheat_s, &Inputs::default())?;
+                }
+                None => {}
+                Some(band) => {
+                    // Check the sensor once per second of preheat.
+                    while self.state.clock_s < h.preheat_s - 1e-9
+                        && (self.pan_sensor_k() - self.state.target_k).abs() > band
+                    {
+                        let dt = 1.0f64.min(h.preheat_s - self.state.clock_s);
+                        self.step(dt, &Inputs::default())?;
+                    }
+                }
+            }
+        }
+        self.place_product()
+    }
+
+    /// Advances the twin by `dt_s` seconds with `inputs` held over the interval, in sub-steps
+    /// graded from `first_step_s` after a discontinuity up to `max_step_s`.
+    pub fn step(&mut self, dt_s: f64, inputs: &Inputs) -> Result<Outputs, TwinError> {
+        if !(dt_s.is_finite() && dt_s > 0.0) {
+            return Err(TwinError::InvalidInput(format!(
+                "step length must be a positive number of seconds (got {dt_s})"
+            )));
+        }
+        for (name, v) in [
+            ("pan_temperature_k", inputs.pan_temperature_k),
+            ("power_w", inputs.power_w),
+            ("setpoint_k", inputs.setpoint_k),
+        ] {
+            if let Some(v) = v {
+                if !v.is_finite() {
+                    return Err(TwinError::InvalidInput(format!("{name} must be finite (got {v})")));
+                }
+            }
+        }
+        if let Some(p) = inputs.power_w {
+            if p < 0.0 {
+                return Err(TwinError::InvalidInput(format!("power_w must be ≥ 0 (got {p})")));
+            }
+        }
+        if let Some(sp) = inputs.setpoint_k {
+            self.state.target_k = sp;
+        }
+        let model = self.model.clone();
+        let time = &model.scene.time;
+        let mut remaining = dt_s;
+        while remaining > 1e-12 * dt_s {
+            let mut target = self.state.next_step_s;
+            if self.state.steps_since_restart > 0 {
+                // Keep BDF2's step ratio inside its zero-stability bound.
+                target = target.min(time.step_growth.max(1.0) * self.state.last_step_s);
+            }
+            let pieces = (remaining / target - 1e-9).ceil().max(1.0);
+            let h = remaining / pieces;
+            self.substep(h, inputs)?;
+            remaining -= h;
+            self.state.next_step_s = (h * time.step_growth).min(time.max_step_s);
+        }
+        Ok(self.outputs())
+    }
+
+    fn substep(&mut self, h: f64, inputs: &Inputs) -> Result<(), TwinError> {
+        let model = &*self.model;
+        let time = &model.scene.time;
+        let s = &mut self.state;
+        let ratio = if s.last_step_s > 0.0 { h / s.last_step_s } else { 1.0 };
+        let weights = StepWeights::choose(time.integrator, s.steps_since_restart, ratio);
+        for i in 0..s.moment.len() {
+            self.work.history[i] =
+                (weights.a1 * s.moment[i] + weights.a2 * s.previous_moment[i]) / h + (1.0 - weights.theta) * s.flux[i];
+        }
+        // Predictor: linear extrapolation once a previous step exists.
+        let extrapolate = if s.steps_since_restart >= 1 { ratio } else { 0.0 };
+        for i in 0..s.temperature_k.len() {
+            self.work.candidate[i] =
+                s.temperature_k[i] + extrapolate * (s.temperature_k[i] - s.previous_temperature_k[i]);
+        }
+
+        let mut temps = std::mem::take(&mut self.work.candidate);
+        let mut last_update = f64::INFINITY;
+        let mut iterations = 0;
+        let result = loop {
+            let rates = match assemble(model, s, &temps, weights, h, inputs, &mut self.work) {
+                Ok(r) => r,
+                Err(e) => break Err(e),
+            };
+            if iterations > 0 && last_update <= time.newton_tolerance_k {
+                break Ok(rates);
+            }
+            if iterations >= time.max_newton_iterations || !last_update.is_finite() && iterations > 0 {
+                break Err(TwinError::NotConverged {
+                    clock_s: s.clock_s + h,
+                    step_s: h,
+                    iterations,
+                    update_k: last_update,
+                    tolerance_k: time.newton_tolerance_k,
+                });
+            }
+            if let Err(source) = self.work.solver.factorize(model.pattern.matrix(&self.work.values)) {
+                break Err(TwinError::Solver {
+                    clock_s: s.clock_s + h,
+                    source,
+                });
+            }
+            for r in self.work.residual.iter_mut() {
+                *r = -*r;
+            }
+            self.work.solver.solve_in_place(&mut self.work.residual);
+            if let (true, Some(hob)) = (self.work.power_column_active, &model.hob) {
+                // Sherman–Morrison for J = A + u e_sᵀ: x = A⁻¹b − A⁻¹u (e_s·A⁻¹b) / (1 + e_s·A⁻¹u).
+                let w = &mut self.work;
+                w.power_column_solution.copy_from_slice(&w.power_column);
+                w.solver.solve_in_place(&mut w.power_column_solution);
+                let s_node = hob.sensor_node;
+                let factor = w.residual[s_node] / (1.0 + w.power_column_solution[s_node]);
+                for (x, y) in w.residual.iter_mut().zip(&w.power_column_solution) {
+                    *x -= factor * y;
+                }
+            }
+            last_update = 0.0;
+            for (t, d) in temps.iter_mut().zip(&self.work.residual) {
+                *t += d;
+                last_update = if d.is_finite() {
+                    last_update.max(d.abs())
+                } else {
+                    f64::NAN
+                };
+            }
+            if last_update.is_nan() {
+                last_update = f64::INFINITY;
+            }
+            iterations += 1;
+        };
+        s.stats.newton_iterations += iterations;
+        let rates = match result {
+            Ok(r) => r,
+            Err(e) => {
+                self.work.candidate = temps;
+                return Err(e);
+            }
+        };
+
+        // Accept the step.
+        std::mem::swap(&mut s.previous_temperature_k, &mut s.temperature_k);
+        s.temperature_k.copy_from_slice(&temps);
+        self.work.candidate = temps;
+        std::mem::swap(&mut s.previous_moment, &mut s.moment);
+        s.moment.copy_from_slice(&self.work.moment);
+        s.flux.copy_from_slice(&self.work.flux);
+        // Energy increments with the integrator's own weights: BDF2's ΔE_n = (h q + a2 ΔE_{n−1}) / a0.
+        let increment = if weights.theta < 1.0 {
+            rates.combine(weights.theta * h, &s.rates, (1.0 - weights.theta) * h)
+        } else {
+            rates.combine(h / weights.a0, &s.last_increment, weights.a2 / weights.a0)
+        };
+        s.ledger.accumulate(&increment, 1.0);
+        s.last_increment = increment;
+        s.rates = rates;
+        s.clock_s += h;
+        s.last_step_s = h;
+        s.steps_since_restart += 1;
+        s.stats.steps += 1;
+        Ok(())
+    }
+
+    fn pan_sensor_k(&self) -> f64 {
+        match (self.model.mesh.pan_sensor_node, self.model.prescribed_pan_k) {
+            (Some(node), _) => self.state.temperature_k[node],
+            (None, Some(t)) => t,
+            (None, None) => f64::NAN,
+        }
+    }
+
+    /// The energy balance since switch-on.
+    pub fn energy_balance(&self) -> EnergyBalance {
+        let (pan_j, product_j) = stored_enthalpy(&self.model, &self.state.moment);
+        self.state.ledger.balance(pan_j, product_j)
+    }
+
+    /// The current outputs.
+    pub fn outputs(&self) -> Outputs {
+        let s = &self.state;
+        let t = &s.temperature_k;
+        let c = |k: f64| k - ZERO_CELSIUS_K;
+        let top: f64 = self.model.top_weights.iter().map(|&(n, w)| w * t[n]).sum();
+        let (_, product_j) = stored_enthalpy(&self.model, &s.moment);
+        let has_hob = self.model.hob.is_some();
+        let since = s.placed_at_s;
+        Outputs {
+            time_s: s.clock_s - since.unwrap_or(s.clock_s),
+            clock_s: s.clock_s,
+            placed: since.is_some(),
+            pan_sensor_c: c(self.pan_sensor_k()),
+            power_w: if has_hob { s.rates.hob_w } else { f64::NAN },
+            energy_j: if has_hob {
+                s.ledger.hob_j - s.ledger_at_placement.hob_j
+            } else {
+                f64::NAN
+            },
+            core_c: c(self.model.core.value(t)),
+            z2mm_c: c(self.model.z2mm.value(t)),
+            top_c: c(top),
+            absorbed_energy_j: if since.is_some() {
+                product_j - s.product_enthalpy_at_placement_j
+            } else {
+                0.0
+            },
+            energy_residual_fraction: self.energy_balance().residual_fraction,
+        }
+    }
+
+    /// Overwrites the nodal temperatures (K), e.g. to start from a measured field; the time
+    /// history restarts.
+    pub fn set_temperatures(&mut self, temperature_k: &[f64]) -> Result<(), TwinError> {
+        if temperature_k.len() != self.model.unknowns() || temperature_k.iter().any(|t| !t.is_finite() || *t <= 0.0) {
+            return Err(TwinError::InvalidInput(format!(
+                "expected {} finite positive temperatures (K), got {}",
+                self.model.unknowns(),
+                temperature_k.len()
+            )));
+        }
+        self.state.temperature_k.copy_from_slice(temperature_k);
+        self.state.previous_temperature_k.copy_from_slice(temperature_k);
+        let temps = temperature_k.to_vec();
+        let rates = assemble(
+            &self.model,
+            &self.state,
+            &temps,
+            StepWeights {
+                a0: 0.0,
+                a1: 0.0,
+                a2: 0.0,
+                theta: 1.0,
+            },
+            1.0,
+            &Inputs::default(),
+            &mut self.work,
+        )?;
+        let s = &mut self.state;
+        s.moment.copy_from_slice(&self.work.moment);
+        s.previous_moment.copy_from_slice(&self.work.moment);
+        s.flux.copy_from_slice(&self.work.flux);
+        s.rates = rates;
+        s.steps_since_restart = 0;
+        s.next_step_s = self.model.scene.time.first_step_s;
+        let (pan_j, product_j) = stored_enthalpy(&self.model, &s.moment);
+        s.ledger = EnergyLedger {
+            pan_initial_j: pan_j,
+            product_initial_j: product_j,
+            ..EnergyLedger::default()
+        };
+        s.ledger_at_placement = s.ledger;
+        s.product_enthalpy_at_placement_j = product_j;
+        Ok(())
+    }
+}
+
+/// Enthalpy of the pan and of the product (J): Σ_i M_i over each body's nodes (partition of unity).
+fn stored_enthalpy(model: &Model, moment: &[f64]) -> (f64, f64) {
+    let pan = moment[model.mesh.pan_nodes.clone()].iter().sum();
+    let product = moment[model.mesh.product_nodes.clone()].iter().sum();
+    (pan, product)
+}
+
+/// Assembles, at trial temperatures `temps`, the moments M(T), the flux F(T), the residual
+/// a₀/h M + θ F + history and its Jacobian; returns the heat rates at `temps`.
+fn assemble(
+    model: &Model,
+    state: &TwinState,
+    temps: &[f64],
+    weights: StepWeights,
+    h: f64,
+    inputs: &Inputs,
+    work: &mut Workspace,
+) -> Result<HeatRates, TwinError> {
+    let mesh = &model.mesh;
+    let (ch, theta) = (weights.a0 / h, weights.theta);
+    work.values.fill(0.0);
+    work.moment.fill(0.0);
+    work.flux.fill(0.0);
+    let mut rates = HeatRates::default();
+    let placed = state.placed_at_s.is_some();
+    let exact = work.solver.kind() == LinearSolverKind::Lu;
+    work.power_column_active = false;
+
+    for (e, el) in mesh.elements.iter().enumerate() {
+        let t_e = el.map(|n| temps[n]);
+        let w_e = el.map(|n| state.water_fraction[n]);
+        element_heat(
+            &mesh.element_coords(e),
+            &t_e,
+            &w_e,
+            model.material(e),
+            ch,
+            theta,
+            exact,
+            &mut work.element,
+        )
+        .map_err(|d| TwinError::DegenerateElement {
+            element: e,
+            body: mesh.element_body[e],
+            det_jacobian: d.det_jacobian,
+        })?;
+        let eh = &work.element;
+        scatter_vector(&mut work.moment, el, &eh.enthalpy_moment.into());
+        scatter_vector(&mut work.flux, el, &eh.conduction.into());
+        scatter_matrix(&mut work.values, &model.element_positions[e], |i, j| {
+            eh.jacobian[(i, j)]
+        });
+    }
+
+    for (f, face) in mesh.faces.iter().enumerate() {
+        let product_face = matches!(face.kind, FaceKind::ProductTop | FaceKind::ProductSide);
+        if product_face && !placed {
+            continue; // the product waits off the pan, at uniform temperature
+        }
+        let h_face = if face.kind == FaceKind::PanBottom {
+            model.pan_bottom_h_w_m2k
+        } else {
+            model.h_w_m2k
+        };
+        let t_f = face.nodes.map(|n| temps[n]);
+        let terms = convection_face(&mesh.edge_coords(&face.nodes), &t_f, h_face, model.ambient_k);
+        scatter_vector(&mut work.flux, &face.nodes, &terms.residual);
+        scatter_matrix(&mut work.values, &model.face_positions[f], |i, j| {
+            theta * terms.jacobian[i][j]
+        });
+        if product_face {
+            rates.product_air_loss_w += terms.total_w;
+        } else {
+            rates.pan_air_loss_w += terms.total_w;
+        }
+    }
+
+    let pan_k = inputs.pan_temperature_k.or(model.prescribed_pan_k);
+    for (c, contact) in mesh.contact.iter().enumerate() {
+        let coords = mesh.edge_coords(&contact.product);
+        match &model.contact_positions[c] {
+            ContactPositions::Coupled { nodes, positions } => {
+                let pan_nodes = [nodes[0], nodes[1], nodes[2]];
+                if placed {
+                    let t_pan = pan_nodes.map(|n| temps[n]);
+                    let t_prod = contact.product.map(|n| temps[n]);
+                    let terms = contact_face(&coords, &t_pan, &t_prod, model.hc_w_m2k);
+                    scatter_vector(&mut work.flux, nodes, &terms.residual);
+                    scatter_matrix(&mut work.values, positions, |i, j| theta * terms.jacobian[i][j]);
+                    rates.contact_w += terms.total_w;
+                } else {
+                    // Empty pan: its top face loses heat to the air.
+                    let t_pan = pan_nodes.map(|n| temps[n]);
+                    let terms = convection_face(&coords, &t_pan, model.h_w_m2k, model.ambient_k);
+                    scatter_vector(&mut work.flux, &pan_nodes, &terms.residual);
+                    let sub: [[usize; 3]; 3] = std::array::from_fn(|i| std::array::from_fn(|j| positions[i][j]));
+                    scatter_matrix(&mut work.values, &sub, |i, j| theta * terms.jacobian[i][j]);
+                    rates.pan_air_loss_w += terms.total_w;
+                }
+            }
+            ContactPositions::Prescribed { nodes, positions } => {
+                if let (true, Some(pan_k)) = (placed, pan_k) {
+                    let t_prod = nodes.map(|n| temps[n]);
+                    let terms = prescribed_contact_face(&coords, &t_prod, model.hc_w_m2k, pan_k);
+                    scatter_vector(&mut work.flux, nodes, &terms.residual);
+                    scatter_matrix(&mut work.values, positions, |i, j| theta * terms.jacobian[i][j]);
+                    rates.prescribed_contact_w += terms.total_w;
+                    rates.contact_w += terms.total_w;
+                }
+            }
+        }
+        if let (true, Some(law)) = (placed, &model.evaporation) {
+            let t_prod = contact.product.map(|n| temps[n]);
+            let terms = evaporation_face(&coords, &t_prod, law);
+            scatter_vector(&mut work.flux, &contact.product, &terms.residual);
+            let positions = match &model.contact_positions[c] {
+                ContactPositions::Coupled { positions, .. } => {
+                    std::array::from_fn(|i| std::array::from_fn(|j| positions[3 + i][3 + j]))
+                }
+                ContactPositions::Prescribed { positions, .. } => *positions,
+            };
+            scatter_matrix(&mut work.values, &positions, |i, j| theta * terms.jacobian[i][j]);
+            rates.evaporation_w += terms.total_w;
+        }
+    }
+
+    if let Some(hob) = &model.hob {
+        let (power, slope) = match inputs.power_w {
+            Some(p) => (p, 0.0),
+            None => FryingSensorControl {
+                target_k: state.target_k,
+                ..hob.control
+            }
+            .power(temps[hob.sensor_node]),
+        };
+        rates.hob_w = power;
+        rates.deposited_w = hob.efficiency * power;
+        work.power_column_active = slope != 0.0 && !exact;
+        for &(node, w, position) in &hob.power_distribution {
+            work.flux[node] -= hob.efficiency * power * w;
+            let entry = -theta * hob.efficiency * slope * w;
+            match position {
+                Some(p) => work.values[p] += entry,
+                None => work.power_column[node] = entry,
+            }
+        }
+    }
+
+    for i in 0..temps.len() {
+        work.residual[i] = ch * work.moment[i] + theta * work.flux[i] + work.history[i];
+    }
+    Ok(rates)
+}
