@@ -29,6 +29,7 @@ pub struct Level {
 #[derive(Debug, Clone)]
 pub struct Study {
     pub scene: String,
+    pub integrator: crate::scene::Integrator,
     pub levels: Vec<Level>,
 }
 
@@ -55,12 +56,14 @@ pub fn median(samples: &mut [f64]) -> f64 {
 }
 
 /// Runs `scene` at each refinement factor (ascending); each level is timed over `repeats` runs
-/// (levels whose single run exceeds `max_timed_s` are run once). `log` receives progress lines.
+/// (levels whose single run exceeds `max_timed_s` are run once). Errors are measured against
+/// `reference` rows when given, else against the finest level. `log` receives progress lines.
 pub fn refinement_study(
     scene: &Scene,
     factors: &[f64],
     repeats: usize,
     max_timed_s: f64,
+    reference: Option<&[Row]>,
     mut log: impl FnMut(&str),
 ) -> Result<Study, TwinError> {
     let mut runs: Vec<(f64, Simulation, f64)> = Vec::new();
@@ -86,7 +89,10 @@ pub fn refinement_study(
         ));
         runs.push((factor, first, wall));
     }
-    let finest = runs.last().map(|r| r.1.rows.clone()).unwrap_or_default();
+    let finest = match reference {
+        Some(rows) => rows.to_vec(),
+        None => runs.last().map(|r| r.1.rows.clone()).unwrap_or_default(),
+    };
     let levels = runs
         .iter()
         .enumerate()
@@ -106,6 +112,7 @@ pub fn refinement_study(
         .collect();
     Ok(Study {
         scene: scene.name.clone(),
+        integrator: scene.time.integrator,
         levels,
     })
 }
@@ -113,8 +120,8 @@ pub fn refinement_study(
 /// The study as a Markdown table.
 pub fn markdown_table(study: &Study) -> String {
     let mut s = format!(
-        "#### {}\n\n| level | unknowns | steps | Newton its | wall (median, s) | core err (°C) | z2mm err (°C) | top err (°C) | max change to next level (°C) | energy residual |\n|---|---|---|---|---|---|---|---|---|---|\n",
-        study.scene
+        "#### {} ({:?})\n\n| level | unknowns | steps | Newton its | wall (median, s) | core err (°C) | z2mm err (°C) | top err (°C) | max change to next level (°C) | energy residual |\n|---|---|---|---|---|---|---|---|---|---|\n",
+        study.scene, study.integrator
     );
     for l in &study.levels {
         let next = match l.change_to_next_c {

@@ -8,8 +8,9 @@ use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 
 use hobtwin::bench::{markdown_table, refinement_study};
-use hobtwin::scene::Scene;
+use hobtwin::scene::{Integrator, Scene};
 use hobtwin::simulate::{simulate, write_csv, Summary};
+use hobtwin::solver::LinearSolverKind;
 
 #[derive(Parser)]
 #[command(
@@ -35,6 +36,8 @@ enum Command {
         /// Write the last row, cost figures, energy balance and the parsed scene as JSON.
         #[arg(long)]
         summary: Option<PathBuf>,
+        #[command(flatten)]
+        overrides: Overrides,
     },
     /// Refinement study and timing: wall time per cook against the probes' error relative to the
     /// finest level.
@@ -54,7 +57,52 @@ enum Command {
         /// Also write the tables as Markdown to this file.
         #[arg(long)]
         markdown: Option<PathBuf>,
+        /// Study each of these integrators; errors are measured against the finest level of the
+        /// first one (default: the scene's own integrator).
+        #[arg(long, value_delimiter = ',')]
+        integrators: Vec<Integrator>,
     },
+}
+
+/// Numerical settings that override the scene's.
+#[derive(clap::Args)]
+struct Overrides {
+    /// Time integrator.
+    #[arg(long)]
+    integrator: Option<Integrator>,
+    /// Linear solver for the Newton systems.
+    #[arg(long)]
+    linear_solver: Option<LinearSolverKind>,
+    /// Multiply elements per direction and divide time steps by this factor.
+    #[arg(long)]
+    refine: Option<f64>,
+}
+
+impl Overrides {
+    fn apply(&self, scene: Scene) -> Result<Scene> {
+        let mut scene = match self.refine {
+            Some(f) if f.is_finite() && f > 0.0 => scene.refined(f),
+            Some(f) => anyhow::bail!("--refine must be a positive number (got {f})"),
+            None => scene,
+        };
+        if let Some(i) = self.integrator {
+            scene.time.integrator = i;
+        }
+        if let Some(k) = self.linear_solver {
+            scene.time.linear_solver = k;
+        }
+        let problems = scene.validate();
+        anyhow::ensure!(
+            problems.is_empty(),
+            "the overrides make the scene invalid: {}",
+            problems
+                .iter()
+                .map(|p| format!("{}: {}", p.key, p.reason))
+                .collect::<Vec<_>>()
+                .join("; ")
+        );
+        Ok(scene)
+    }
 }
 
 fn main() -> Result<()> {
@@ -63,19 +111,30 @@ fn main() -> Result<()> {
         .with_writer(std::io::stderr)
         .init();
     match Cli::parse().command {
-        Command::Simulate { scene, csv, summary } => run_simulate(scene, csv, summary),
+        Command::Simulate {
+            scene,
+            csv,
+            summary,
+            overrides,
+        } => run_simulate(scene, csv, summary, overrides),
         Command::Bench {
             scenes,
             factors,
             repeats,
             max_timed_s,
             markdown,
-        } => run_bench(scenes, factors, repeats, max_timed_s, markdown),
+            integrators,
+        } => run_bench(scenes, factors, repeats, max_timed_s, markdown, integrators),
     }
 }
 
-fn run_simulate(scene_path: PathBuf, csv: Option<PathBuf>, summary: Option<PathBuf>) -> Result<()> {
-    let scene = Scene::load(&scene_path)?;
+fn run_simulate(
+    scene_path: PathBuf,
+    csv: Option<PathBuf>,
+    summary: Option<PathBuf>,
+    overrides: Overrides,
+) -> Result<()> {
+    let scene = overrides.apply(Scene::load(&scene_path)?)?;
     let interactive = std::io::stderr().is_terminal();
     let sim = simulate(&scene, |fraction| {
         if interactive {
@@ -136,6 +195,7 @@ fn run_bench(
     repeats: usize,
     max_timed_s: f64,
     markdown: Option<PathBuf>,
+    integrators: Vec<Integrator>,
 ) -> Result<()> {
     anyhow::ensure!(!factors.is_empty(), "--factors needs at least one refinement factor");
     anyhow::ensure!(
@@ -153,14 +213,35 @@ fn run_bench(
     let mut tables = String::new();
     for path in &scenes {
         let scene = Scene::load(path)?;
-        eprintln!("bench {} (factors {:?}, {} repeats)", path.display(), factors, repeats);
-        let study = refinement_study(&scene, &factors, repeats.max(1), max_timed_s, |line| {
-            eprintln!("{line}")
-        })?;
-        let table = markdown_table(&study);
-        println!("{table}");
-        tables.push_str(&table);
-        tables.push('\n');
+        let integrators = if integrators.is_empty() {
+            vec![scene.time.integrator]
+        } else {
+            integrators.clone()
+        };
+        let mut reference: Option<Vec<hobtwin::simulate::Row>> = None;
+        for integrator in integrators {
+            let mut scene = scene.clone();
+            scene.time.integrator = integrator;
+            eprintln!(
+                "bench {} with {integrator:?} (factors {factors:?}, {repeats} repeats)",
+                path.display()
+            );
+            let study = refinement_study(
+                &scene,
+                &factors,
+                repeats.max(1),
+                max_timed_s,
+                reference.as_deref(),
+                |line| eprintln!("{line}"),
+            )?;
+            if reference.is_none() {
+                reference = study.levels.last().map(|l| l.rows.clone());
+            }
+            let table = markdown_table(&study);
+            println!("{table}");
+            tables.push_str(&table);
+            tables.push('\n');
+        }
     }
     if let Some(path) = markdown {
         std::fs::write(&path, tables).with_context(|| format!("writing {}", path.display()))?;

@@ -1,0 +1,131 @@
+//! Energy bookkeeping and the analytic transient.
+
+mod common;
+
+use hobtwin::analytical::RobinSlab;
+use hobtwin::material::ZERO_CELSIUS_K;
+use hobtwin::scene::Integrator;
+use hobtwin::simulate::simulate;
+use hobtwin::twin::{Inputs, Twin};
+
+/// Goal: a closed system conserves energy. Pan at 140 °C and product at 23.4 °C, every face
+/// insulated (h = 0), hob off (W_max = 0): the total enthalpy is constant to round-off while the
+/// bodies equilibrate, and the ledger's residual is zero.
+#[test]
+fn insulated_pan_and_product_conserve_energy() {
+    for integrator in ["backward-euler", "bdf2", "crank-nicolson"] {
+        let text = common::shipped("bench/b2-f2.toml");
+        let mut scene = text.clone();
+        scene.air.h_w_m2k = 0.0;
+        scene.hob.as_mut().unwrap().max_power_w = 0.0;
+        scene.hob.as_mut().unwrap().preheat_s = 0.0;
+        if let hobtwin::scene::PanConfig::Simulated {
+            initial_temperature_c, ..
+        } = &mut scene.pan
+        {
+            *initial_temperature_c = 140.0;
+        }
+        scene.time.integrator = match integrator {
+            "backward-euler" => Integrator::BackwardEuler,
+            "bdf2" => Integrator::Bdf2,
+            _ => Integrator::CrankNicolson,
+        };
+        let mut twin = Twin::new(scene).unwrap();
+        let e0 = twin.energy_balance();
+        twin.place_product().unwrap();
+        let out = twin.step(600.0, &Inputs::default()).unwrap();
+        let b = twin.energy_balance();
+        let stored = b.stored_pan_j + b.stored_product_j;
+        assert_eq!(e0.supplied_j, 0.0);
+        assert!(b.supplied_j == 0.0 && b.lost_to_air_j == 0.0);
+        assert!(
+            stored.abs() < 1e-9 * b.stored_product_j.abs(),
+            "{integrator}: total enthalpy drifted by {stored} J"
+        );
+        println!(
+            "{integrator}: product gained {:.0} J, pan lost {:.0} J",
+            b.stored_product_j, -b.stored_pan_j
+        );
+        assert!(b.stored_product_j > 10e3, "heat must flow from pan to product");
+        assert!(out.core_c > 23.4 && out.pan_sensor_c < 140.0);
+    }
+}
+
+/// Goal: the energy residual of the burger scenes stays within 0.5 % of the energy supplied
+/// (the bookkeeping integrates every flux with the integrator's own weights, so it is at round-off).
+#[test]
+fn burger_energy_balance_closes() {
+    for name in ["burger-f2.toml", "burger-f5.toml", "gel-f2.toml"] {
+        let sim = simulate(&common::shipped(name), |_| {}).unwrap();
+        let b = sim.energy_balance;
+        assert!(
+            b.residual_fraction.abs() <= 0.005,
+            "{name}: residual {:.3e}",
+            b.residual_fraction
+        );
+        assert!(
+            b.residual_fraction.abs() <= 1e-9,
+            "{name}: residual {:.3e} above round-off",
+            b.residual_fraction
+        );
+        assert!(b.evaporation_j > 0.0 && b.lost_to_air_j > 0.0 && b.stored_product_j > 0.0);
+    }
+}
+
+/// Goal: the twin reproduces the series solution of a slab heated through a contact conductance.
+/// Product with constant properties (k = 0.5 W/mK, ρc = 3.5 MJ/m³K) on a pan held at 140 °C through
+/// Hc = 200 W/m²K, top and side insulated, so the field is 1D in z. Reference: plane wall with
+/// convection (Incropera), 200 terms.
+#[test]
+fn contact_heated_slab_matches_series_solution() {
+    let extra = "[mesh]\nproduct_radial = 2\nproduct_axial = 20\nproduct_axial_grading = 8.0\n[time]\nmax_step_s = 0.5\nfirst_step_s = 0.005\nstep_growth = 1.2\nnewton_tolerance_k = 1e-9\n";
+    let scene = common::parse(&common::constant_product_scene(200.0, 0.0, extra));
+    let series = RobinSlab::new(
+        0.02,
+        0.5,
+        3.5e6,
+        200.0,
+        23.4 + ZERO_CELSIUS_K,
+        140.0 + ZERO_CELSIUS_K,
+        400,
+    );
+    let mut twin = Twin::new(scene).unwrap();
+    twin.place_product().unwrap();
+    let mut worst = 0.0f64;
+    for k in 1..=60 {
+        let out = twin.step(5.0, &Inputs::default()).unwrap();
+        let t = 5.0 * k as f64;
+        for (z, got) in [(0.01, out.core_c), (0.002, out.z2mm_c), (0.02, out.top_c)] {
+            let want = series.temperature(z, t) - ZERO_CELSIUS_K;
+            if (got - want).abs() > worst {
+                println!("t = {t} z = {z}: twin {got:.5} series {want:.5}");
+            }
+            worst = worst.max((got - want).abs());
+        }
+    }
+    println!("largest deviation from the series solution: {worst:.2e} °C");
+    assert!(worst < 0.01, "deviation {worst} °C");
+}
+
+/// Goal: the twin's state forks: a clone continues identically and independently.
+#[test]
+fn forked_twin_continues_identically() {
+    let mut twin = Twin::new(common::shipped("burger-f2.toml")).unwrap();
+    twin.preheat_and_place().unwrap();
+    twin.step(60.0, &Inputs::default()).unwrap();
+    let mut fork = twin.fork();
+    let a = twin.step(60.0, &Inputs::default()).unwrap();
+    let b = fork.step(60.0, &Inputs::default()).unwrap();
+    assert_eq!(a, b);
+    let hotter = fork
+        .step(
+            60.0,
+            &Inputs {
+                setpoint_k: Some(200.0 + ZERO_CELSIUS_K),
+                ..Inputs::default()
+            },
+        )
+        .unwrap();
+    let same = twin.step(60.0, &Inputs::default()).unwrap();
+    assert!(hotter.pan_sensor_c > same.pan_sensor_c + 5.0);
+}

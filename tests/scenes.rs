@@ -1,0 +1,124 @@
+//! Scenes load, and bad input is refused with the file, the key and the reason.
+
+mod common;
+
+use std::path::Path;
+
+use hobtwin::scene::Scene;
+use hobtwin::twin::{Inputs, Twin, TwinError};
+
+const SHIPPED: [&str; 8] = [
+    "burger-f2.toml",
+    "burger-f5.toml",
+    "gel-f2.toml",
+    "gel-f5.toml",
+    "bench/b1-f2.toml",
+    "bench/b1-f5.toml",
+    "bench/b2-f2.toml",
+    "bench/b2-f5.toml",
+];
+
+#[test]
+fn every_shipped_scene_loads_and_builds() {
+    for name in SHIPPED {
+        let scene = common::shipped(name);
+        Twin::new(scene).unwrap_or_else(|e| panic!("{name}: {e}"));
+    }
+}
+
+fn refused(text: &str) -> String {
+    match Scene::parse(text, Path::new("scenes/bad.toml")) {
+        Ok(_) => panic!("scene was accepted:\n{text}"),
+        Err(e) => e.to_string(),
+    }
+}
+
+fn burger_text() -> String {
+    std::fs::read_to_string(format!("{}/twin-config/burger-f2.toml", env!("CARGO_MANIFEST_DIR"))).unwrap()
+}
+
+#[test]
+fn unknown_key_is_refused_naming_file_and_key() {
+    let text = burger_text().replace("[contact]", "[contact]\nconductance_typo = 3.0");
+    let msg = refused(&text);
+    assert!(msg.contains("scenes/bad.toml"), "{msg}");
+    assert!(msg.contains("conductance_typo"), "{msg}");
+    assert!(msg.contains("unknown field"), "{msg}");
+}
+
+#[test]
+fn negative_radius_is_refused_naming_the_key_and_reason() {
+    let msg = refused(&burger_text().replace("radius_m = 0.05", "radius_m = -0.05"));
+    assert!(
+        msg.contains("scenes/bad.toml") && msg.contains("product.radius_m") && msg.contains("must be > 0"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn nan_is_refused() {
+    let msg = refused(&burger_text().replace("conductance_w_m2k = 200.0", "conductance_w_m2k = nan"));
+    assert!(
+        msg.contains("contact.conductance_w_m2k") && msg.contains("finite"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn non_positive_time_step_is_refused() {
+    let text = burger_text() + "\n[time]\nmax_step_s = 0.0\n";
+    let msg = refused(&text);
+    assert!(msg.contains("time.max_step_s") && msg.contains("must be > 0"), "{msg}");
+    let text = burger_text() + "\n[time]\nfirst_step_s = -1.0\n";
+    assert!(refused(&text).contains("time.first_step_s"));
+}
+
+#[test]
+fn missing_file_is_refused_naming_it() {
+    let msg = Scene::load("twin-config/no-such-scene.toml").unwrap_err().to_string();
+    assert!(
+        msg.contains("no-such-scene.toml") && msg.contains("cannot read"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn frozen_product_is_refused() {
+    let msg = refused(&burger_text().replace("initial_temperature_c = 23.4", "initial_temperature_c = -18.0"));
+    assert!(
+        msg.contains("product.initial_temperature_c") && msg.contains("freezing"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn several_problems_are_all_reported() {
+    let text = burger_text()
+        .replace("height_m = 0.02", "height_m = 0.0")
+        .replace("h_w_m2k = 5.0", "h_w_m2k = -5.0");
+    let msg = refused(&text);
+    assert!(msg.contains("product.height_m") && msg.contains("air.h_w_m2k"), "{msg}");
+}
+
+#[test]
+fn twin_refuses_bad_step_inputs_without_panicking() {
+    let mut twin = Twin::new(common::shipped("burger-f2.toml")).unwrap();
+    for dt in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+        assert!(
+            matches!(twin.step(dt, &Inputs::default()), Err(TwinError::InvalidInput(_))),
+            "dt = {dt}"
+        );
+    }
+    let bad = Inputs {
+        power_w: Some(-5.0),
+        ..Inputs::default()
+    };
+    assert!(matches!(twin.step(1.0, &bad), Err(TwinError::InvalidInput(_))));
+    let bad = Inputs {
+        pan_temperature_k: Some(f64::NAN),
+        ..Inputs::default()
+    };
+    assert!(matches!(twin.step(1.0, &bad), Err(TwinError::InvalidInput(_))));
+    // The twin still works after refusing.
+    assert!(twin.step(1.0, &Inputs::default()).is_ok());
+}
