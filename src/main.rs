@@ -157,7 +157,10 @@ fn run_simulate(
     }
     let last = sim.rows.last().expect("at least one row");
     let e = &sim.energy_balance;
-    println!(
+    let mut report = String::new();
+    use std::fmt::Write as _;
+    writeln!(
+        report,
         "scene {} ({}): {} unknowns, {} steps, {} Newton iterations, wall {:.3} s",
         scene.name,
         scene_path.display(),
@@ -165,18 +168,25 @@ fn run_simulate(
         sim.steps,
         sim.newton_iterations,
         sim.wall_time_s
-    );
-    println!("  preheat {:.1} s, then {:.0} s cooking", sim.preheat_s, last.t_s);
-    println!(
+    )?;
+    writeln!(
+        report,
+        "  preheat {:.1} s, then {:.0} s cooking",
+        sim.preheat_s, last.t_s
+    )?;
+    writeln!(
+        report,
         "  at t = {:.0} s: pan sensor {:.2} °C, core {:.2} °C, z2mm {:.2} °C, top {:.2} °C",
         last.t_s, last.pan_sensor_c, last.core_c, last.z2mm_c, last.top_c
-    );
-    println!(
+    )?;
+    writeln!(
+        report,
         "  energy since placement: hob {:.2} kJ, absorbed by product {:.2} kJ",
         last.energy_j / 1e3,
         last.absorbed_energy_j / 1e3
-    );
-    println!(
+    )?;
+    writeln!(
+        report,
         "  energy since switch-on: supplied {:.2} kJ = stored {:.2} kJ (pan {:.2}, product {:.2}) + air {:.2} kJ + evaporation {:.2} kJ; residual {:.2e} of supplied",
         e.supplied_j / 1e3,
         (e.stored_pan_j + e.stored_product_j) / 1e3,
@@ -185,8 +195,8 @@ fn run_simulate(
         e.lost_to_air_j / 1e3,
         e.evaporation_j / 1e3,
         e.residual_fraction
-    );
-    Ok(())
+    )?;
+    emit(&report)
 }
 
 fn run_bench(
@@ -238,7 +248,7 @@ fn run_bench(
                 reference = study.levels.last().map(|l| l.rows.clone());
             }
             let table = markdown_table(&study);
-            println!("{table}");
+            emit(&format!("{table}\n"))?;
             tables.push_str(&table);
             tables.push('\n');
         }
@@ -247,4 +257,13 @@ fn run_bench(
         std::fs::write(&path, tables).with_context(|| format!("writing {}", path.display()))?;
     }
     Ok(())
+}
+
+/// Writes to stdout; a closed pipe (`| head`) ends the output quietly instead of panicking.
+fn emit(text: &str) -> Result<()> {
+    let mut out = std::io::stdout().lock();
+    match out.write_all(text.as_bytes()).and_then(|_| out.flush()) {
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
+        other => Ok(other?),
+    }
 }
