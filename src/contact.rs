@@ -1,7 +1,7 @@
 //! Pan–product contact through the conductance H_c (Eq. 24): two temperature fields joined by
 //! q = H_c (T_pan − T_surf), leaving the pan and entering the product.
 
-use crate::convection::FaceTerms;
+use crate::boundary::FaceTerms;
 use crate::element::{axisymmetric_measure, edge_point};
 use crate::quadrature::GAUSS_3;
 

@@ -1,10 +1,8 @@
 //! The evaporation heat sink at the contact (Eqs. 25–26):
 //! q_evap = σ_evap ρ̄_w L_evap e f_v(T_surf), f_v = 1 / (1 + exp(0.107 (121 − T_surf))).
 
-use crate::convection::FaceTerms;
-use crate::element::{axisymmetric_measure, edge_point};
+use crate::boundary::{surface_flux_face, FaceTerms};
 use crate::material::{water, ZERO_CELSIUS_K};
-use crate::quadrature::GAUSS_3;
 
 /// Slope of the sigmoid of Eq. 26 (1/°C).
 pub const SIGMOID_SLOPE_PER_C: f64 = 0.107;
@@ -36,21 +34,7 @@ impl EvaporationLaw {
 
 /// Evaporation sink on a product contact face (`total_w` is the heat taken, W).
 pub fn evaporation_face(coords: &[[f64; 2]; 3], temps: &[f64; 3], law: &EvaporationLaw) -> FaceTerms<3> {
-    let mut out = FaceTerms::default();
-    for (&s, &w) in GAUSS_3.points.iter().zip(GAUSS_3.weights) {
-        let p = edge_point(coords, s);
-        let da = axisymmetric_measure(p.r, p.length_jacobian, w);
-        let t: f64 = (0..3).map(|a| p.shape[a] * temps[a]).sum();
-        let (q, dq) = law.heat_flux(t);
-        out.total_w += q * da;
-        for i in 0..3 {
-            out.residual[i] += q * p.shape[i] * da;
-            for j in 0..3 {
-                out.jacobian[i][j] += dq * p.shape[i] * p.shape[j] * da;
-            }
-        }
-    }
-    out
+    surface_flux_face(coords, temps, |t| law.heat_flux(t))
 }
 
 #[cfg(test)]

@@ -9,7 +9,8 @@
 //! - FE building blocks: [`quadrature`], [`element`] (Q9 and its edge; the 2πr measure),
 //!   [`mesh`] (structured graded two-body mesh), [`assembly`] (sparsity once, scatter),
 //!   [`solver`] (sparse LU, symbolic factorisation once).
-//! - Physics: [`material`] (Eqs. 17–23), [`heat`] (Eq. 16), boundary laws [`contact`] (Eq. 24),
+//! - Physics: [`material`] (Eqs. 17–23), [`heat`] (Eq. 16), face integration [`boundary`], boundary
+//!   laws [`contact`] (Eq. 24),
 //!   [`evaporation`] (Eqs. 25–26), [`convection`] (Eq. 27), [`hob`] (Eq. 29), and [`energy`]
 //!   bookkeeping.
 //! - The twin: [`scene`] (TOML scenes, validated once), [`twin`] (`Model`, `TwinState`,
@@ -22,6 +23,7 @@
 pub mod analytical;
 pub mod assembly;
 pub mod bench;
+pub mod boundary;
 pub mod contact;
 pub mod convection;
 pub mod element;

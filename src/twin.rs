@@ -499,8 +499,8 @@ impl Twin {
         }
         let water_fraction = vec![scene.product.water_volume_fraction; n];
         let target_k = model.hob.as_ref().map_or(f64::NAN, |h| h.control.target_k);
-        let mut work = Workspace::new(&model);
-        let mut state = TwinState {
+        let work = Workspace::new(&model);
+        let state = TwinState {
             clock_s: 0.0,
             placed_at_s: None,
             previous_temperature_k: temperature_k.clone(),
@@ -520,32 +520,16 @@ impl Twin {
             product_enthalpy_at_placement_j: 0.0,
             stats: SolverStats::default(),
         };
-        let temps = state.temperature_k.clone();
-        let rates = assemble(
-            &model,
-            &state,
-            &temps,
-            StepWeights {
-                a0: 0.0,
-                a1: 0.0,
-                a2: 0.0,
-                theta: 1.0,
-            },
-            1.0,
-            &Inputs::default(),
-            &mut work,
-        )
-        .expect("elements were checked when the model was built");
-        state.moment.copy_from_slice(&work.moment);
-        state.previous_moment.copy_from_slice(&work.moment);
-        state.flux.copy_from_slice(&work.flux);
-        state.rates = rates;
-        let (pan_j, product_j) = stored_enthalpy(&model, &state.moment);
-        state.ledger.pan_initial_j = pan_j;
-        state.ledger.product_initial_j = product_j;
-        Twin { model, state, work }
+        let mut twin = Twin { model, state, work };
+        twin.evaluate_current()
+            .expect("elements were checked when the model was built");
+        let s = &mut twin.state;
+        s.previous_moment.copy_from_slice(&s.moment);
+        let (pan_j, product_j) = stored_enthalpy(&twin.model, &s.moment);
+        s.ledger.pan_initial_j = pan_j;
+        s.ledger.product_initial_j = product_j;
+        twin
     }
-
     /// An independent twin with a copy of this one's state (e.g. for forecasting).
     pub fn fork(&self) -> Twin {
         Twin {
@@ -576,23 +560,7 @@ impl Twin {
         s.ledger_at_placement = s.ledger;
         s.product_enthalpy_at_placement_j = stored_enthalpy(&self.model, &s.moment).1;
         // Rates at the placement instant (contact now active) for Crank–Nicolson's explicit half.
-        let temps = s.temperature_k.clone();
-        let rates = assemble(
-            &self.model,
-            &self.state,
-            &temps,
-            StepWeights {
-                a0: 0.0,
-                a1: 0.0,
-                a2: 0.0,
-                theta: 1.0,
-            },
-            1.0,
-            &Inputs::default(),
-            &mut self.work,
-        )?;
-        self.state.flux.copy_from_slice(&self.work.flux);
-        self.state.rates = rates;
+        self.evaluate_current()?;
         Ok(())
     }
 
@@ -775,6 +743,31 @@ impl Twin {
         }
     }
 
+    /// Evaluates the moments M(T), flux F(T) and heat rates at the current temperatures.
+    fn evaluate_current(&mut self) -> Result<(), TwinError> {
+        const EVALUATE: StepWeights = StepWeights {
+            a0: 0.0,
+            a1: 0.0,
+            a2: 0.0,
+            theta: 1.0,
+        };
+        let temps = std::mem::take(&mut self.state.temperature_k);
+        let result = assemble(
+            &self.model,
+            &self.state,
+            &temps,
+            EVALUATE,
+            1.0,
+            &Inputs::default(),
+            &mut self.work,
+        );
+        self.state.temperature_k = temps;
+        self.state.rates = result?;
+        self.state.moment.copy_from_slice(&self.work.moment);
+        self.state.flux.copy_from_slice(&self.work.flux);
+        Ok(())
+    }
+
     /// The energy balance since switch-on.
     pub fn energy_balance(&self) -> EnergyBalance {
         let (pan_j, product_j) = stored_enthalpy(&self.model, &self.state.moment);
@@ -825,26 +818,9 @@ impl Twin {
         }
         self.state.temperature_k.copy_from_slice(temperature_k);
         self.state.previous_temperature_k.copy_from_slice(temperature_k);
-        let temps = temperature_k.to_vec();
-        let rates = assemble(
-            &self.model,
-            &self.state,
-            &temps,
-            StepWeights {
-                a0: 0.0,
-                a1: 0.0,
-                a2: 0.0,
-                theta: 1.0,
-            },
-            1.0,
-            &Inputs::default(),
-            &mut self.work,
-        )?;
+        self.evaluate_current()?;
         let s = &mut self.state;
-        s.moment.copy_from_slice(&self.work.moment);
-        s.previous_moment.copy_from_slice(&self.work.moment);
-        s.flux.copy_from_slice(&self.work.flux);
-        s.rates = rates;
+        s.previous_moment.copy_from_slice(&s.moment);
         s.steps_since_restart = 0;
         s.next_step_s = self.model.scene.time.first_step_s;
         let (pan_j, product_j) = stored_enthalpy(&self.model, &s.moment);
