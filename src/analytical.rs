@@ -89,6 +89,6 @@ mod tests {
         let grad = (s.temperature(dz, t) - s.temperature(0.0, t)) / dz;
         let flux = -0.5 * grad;
         let robin = 200.0 * (413.15 - s.temperature(0.0, t));
-        assert!((flux + robin).abs() < 1e-2 * robin.abs(), "{flux} vs {robin}");
+        assert!((flux - robin).abs() < 1e-4 * robin.abs(), "{flux} vs {robin}");
     }
 }

@@ -248,9 +248,11 @@ mod tests {
 
     #[test]
     fn q9_map_rejects_inverted_element() {
+        // Transposing ξ and η reverses the orientation: det J < 0 everywhere.
         let mut coords = distorted_coords();
-        coords.swap(0, 1);
-        coords.swap(2, 3);
+        coords.swap(1, 3);
+        coords.swap(4, 7);
+        coords.swap(5, 6);
         assert!(q9_point(&coords, 0.0, 0.0).is_err());
     }
 

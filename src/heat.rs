@@ -153,8 +153,14 @@ mod tests {
             element_heat(&coords(), &tm, &water, &material, ch, cf, true, &mut em).unwrap();
             let fd = (residual(&ep) - residual(&em)) / (2.0 * h);
             for i in 0..9 {
-                let scale = base.jacobian[(i, j)].abs().max(1e-6);
-                assert!((fd[i] - base.jacobian[(i, j)]).abs() < 1e-6 * scale, "J[{i},{j}]");
+                // FD noise scales with the column's largest entry.
+                let scale = base.jacobian.column(j).amax();
+                assert!(
+                    (fd[i] - base.jacobian[(i, j)]).abs() < 1e-6 * scale,
+                    "J[{i},{j}] = {} vs FD {}",
+                    base.jacobian[(i, j)],
+                    fd[i]
+                );
             }
         }
     }
@@ -164,6 +170,7 @@ mod tests {
         let material = Material::Gel;
         let mut e = ElementHeat::default();
         element_heat(&coords(), &[350.0; 9], &[1.0; 9], &material, 1.0, 1.0, true, &mut e).unwrap();
-        assert!(e.conduction.abs().max() < 1e-15);
+        // Round-off only: Σ_a ∇N_a = 0 exactly, so k ∇T·∇N_i is of order ε·k·T/h·volume.
+        assert!(e.conduction.abs().max() < 1e-12, "{}", e.conduction.abs().max());
     }
 }
