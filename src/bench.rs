@@ -3,7 +3,7 @@
 
 use std::time::Instant;
 
-use crate::scene::Scene;
+use crate::scene::{Refinement, Scene};
 use crate::simulate::{simulate, Row, Simulation};
 use crate::twin::TwinError;
 
@@ -29,6 +29,7 @@ pub struct Level {
 #[derive(Debug, Clone)]
 pub struct Study {
     pub scene: String,
+    pub refine: Refinement,
     pub integrator: crate::scene::Integrator,
     pub levels: Vec<Level>,
 }
@@ -60,6 +61,7 @@ pub fn median(samples: &mut [f64]) -> f64 {
 /// `reference` rows when given, else against the finest level. `log` receives progress lines.
 pub fn refinement_study(
     scene: &Scene,
+    refine: Refinement,
     factors: &[f64],
     repeats: usize,
     max_timed_s: f64,
@@ -68,7 +70,7 @@ pub fn refinement_study(
 ) -> Result<Study, TwinError> {
     let mut runs: Vec<(f64, Simulation, f64)> = Vec::new();
     for &factor in factors {
-        let refined = scene.refined(factor);
+        let refined = scene.refined_in(refine, factor);
         let first = simulate(&refined, |_| {})?;
         let mut times = vec![first.wall_time_s];
         if first.wall_time_s < max_timed_s {
@@ -112,6 +114,7 @@ pub fn refinement_study(
         .collect();
     Ok(Study {
         scene: scene.name.clone(),
+        refine,
         integrator: scene.time.integrator,
         levels,
     })
@@ -120,8 +123,8 @@ pub fn refinement_study(
 /// The study as a Markdown table.
 pub fn markdown_table(study: &Study) -> String {
     let mut s = format!(
-        "#### {} ({:?})\n\n| level | unknowns | steps | Newton its | wall (median, s) | core err (°C) | z2mm err (°C) | top err (°C) | max change to next level (°C) | energy residual |\n|---|---|---|---|---|---|---|---|---|---|\n",
-        study.scene, study.integrator
+        "#### {} ({:?}, refining {:?})\n\n| level | unknowns | steps | Newton its | wall (median, s) | core err (°C) | z2mm err (°C) | top err (°C) | max change to next level (°C) | energy residual |\n|---|---|---|---|---|---|---|---|---|---|\n",
+        study.scene, study.integrator, study.refine
     );
     for l in &study.levels {
         let next = match l.change_to_next_c {

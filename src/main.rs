@@ -8,7 +8,7 @@ use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 
 use hobtwin::bench::{markdown_table, refinement_study};
-use hobtwin::scene::{Integrator, Scene};
+use hobtwin::scene::{Integrator, Refinement, Scene};
 use hobtwin::simulate::{simulate, write_csv, Summary};
 use hobtwin::solver::LinearSolverKind;
 
@@ -57,6 +57,9 @@ enum Command {
         /// Also write the tables as Markdown to this file.
         #[arg(long)]
         markdown: Option<PathBuf>,
+        /// Refine the mesh, the time step, or both.
+        #[arg(long, value_enum, default_value_t = Refinement::Both)]
+        refine: Refinement,
         /// Study each of these integrators; errors are measured against the finest level of the
         /// first one (default: the scene's own integrator).
         #[arg(long, value_delimiter = ',')]
@@ -124,7 +127,8 @@ fn main() -> Result<()> {
             max_timed_s,
             markdown,
             integrators,
-        } => run_bench(scenes, factors, repeats, max_timed_s, markdown, integrators),
+            refine,
+        } => run_bench(scenes, factors, repeats, max_timed_s, markdown, integrators, refine),
     }
 }
 
@@ -206,6 +210,7 @@ fn run_bench(
     max_timed_s: f64,
     markdown: Option<PathBuf>,
     integrators: Vec<Integrator>,
+    refine: Refinement,
 ) -> Result<()> {
     anyhow::ensure!(!factors.is_empty(), "--factors needs at least one refinement factor");
     anyhow::ensure!(
@@ -238,6 +243,7 @@ fn run_bench(
             );
             let study = refinement_study(
                 &scene,
+                refine,
                 &factors,
                 repeats.max(1),
                 max_timed_s,

@@ -465,14 +465,23 @@ impl Scene {
     /// The same scene with `factor` times the elements in every direction and steps `factor`
     /// times shorter (for refinement studies).
     pub fn refined(&self, factor: f64) -> Scene {
+        self.refined_in(Refinement::Both, factor)
+    }
+
+    /// The same scene refined by `factor` in space, time or both.
+    pub fn refined_in(&self, what: Refinement, factor: f64) -> Scene {
         let mut s = self.clone();
-        let scale = |n: usize| ((n as f64 * factor).round() as usize).max(1);
-        s.mesh.product_radial = scale(s.mesh.product_radial);
-        s.mesh.product_axial = scale(s.mesh.product_axial);
-        s.mesh.pan_outer_radial = scale(s.mesh.pan_outer_radial);
-        s.mesh.pan_axial = scale(s.mesh.pan_axial);
-        s.time.max_step_s /= factor;
-        s.time.first_step_s /= factor;
+        if what != Refinement::Time {
+            let scale = |n: usize| ((n as f64 * factor).round() as usize).max(1);
+            s.mesh.product_radial = scale(s.mesh.product_radial);
+            s.mesh.product_axial = scale(s.mesh.product_axial);
+            s.mesh.pan_outer_radial = scale(s.mesh.pan_outer_radial);
+            s.mesh.pan_axial = scale(s.mesh.pan_axial);
+        }
+        if what != Refinement::Mesh {
+            s.time.max_step_s /= factor;
+            s.time.first_step_s /= factor;
+        }
         s
     }
 
@@ -480,6 +489,18 @@ impl Scene {
     pub fn product_initial_temperature_k(&self) -> f64 {
         self.product.initial_temperature_c + ZERO_CELSIUS_K
     }
+}
+
+/// What a refinement study refines.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum Refinement {
+    /// Elements per direction only.
+    Mesh,
+    /// Time steps only.
+    Time,
+    /// Both together.
+    #[default]
+    Both,
 }
 
 /// Upper limit on elements per direction, to refuse meshes that cannot run on this machine.

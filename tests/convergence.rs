@@ -9,7 +9,7 @@ use hobtwin::heat::{element_heat, element_load, ElementHeat};
 use hobtwin::material::Material;
 use hobtwin::mesh::{FaceKind, Geometry, Mesh, MeshSpec};
 use hobtwin::quadrature::{tensor_points, GAUSS_3, GAUSS_4};
-use hobtwin::scene::Integrator;
+use hobtwin::scene::{Integrator, Refinement};
 use hobtwin::solver::{LinearSolverKind, SparseSolver, SymbolicFactorization};
 use hobtwin::twin::{Inputs, Twin};
 
@@ -131,9 +131,9 @@ fn manufactured_solution_converges_at_third_order_in_l2() {
     }
 }
 
-/// Core temperature at t = 120 s of the constant-property product on a 140 °C pan, with uniform
-/// steps `dt` (no grading) and the given integrator.
-fn core_at_120s(integrator: Integrator, dt: f64) -> f64 {
+/// The temperature 2 mm above the contact at t = 120 s of the constant-property product on a 140 °C
+/// pan, with uniform steps `dt` (no grading) and the given integrator.
+fn z2mm_at_120s(integrator: Integrator, dt: f64) -> f64 {
     let extra = format!(
         "[mesh]\nproduct_radial = 4\nproduct_axial = 6\n[time]\nintegrator = \"{}\"\nmax_step_s = {dt}\nfirst_step_s = {dt}\nstep_growth = 1.0\nnewton_tolerance_k = 1e-10\n",
         match integrator {
@@ -145,7 +145,6 @@ fn core_at_120s(integrator: Integrator, dt: f64) -> f64 {
     let scene = common::parse(&common::constant_product_scene(200.0, 5.0, &extra));
     let mut twin = Twin::new(scene).unwrap();
     twin.place_product().unwrap();
-    // Start from the 20 s state of a fine run so the initial layer does not pollute the rates.
     twin.step(120.0, &Inputs::default()).unwrap().z2mm_c
 }
 
@@ -158,10 +157,10 @@ fn time_integrators_converge_at_their_order() {
         (Integrator::Bdf2, 2.0),
         (Integrator::CrankNicolson, 2.0),
     ] {
-        let reference = core_at_120s(integrator, 0.05);
+        let reference = z2mm_at_120s(integrator, 0.05);
         let errors: Vec<f64> = [4.0, 2.0, 1.0]
             .iter()
-            .map(|&dt| (core_at_120s(integrator, dt) - reference).abs())
+            .map(|&dt| (z2mm_at_120s(integrator, dt) - reference).abs())
             .collect();
         let rates: Vec<f64> = errors.windows(2).map(|w| (w[0] / w[1]).log2()).collect();
         println!("{integrator:?}: errors {errors:?} rates {rates:?}");
@@ -185,7 +184,8 @@ fn verification_scenes_are_converged_under_refinement() {
         "bench/b2-f5.toml",
     ] {
         let scene = common::shipped(name);
-        let study = hobtwin::bench::refinement_study(&scene, &[1.0, 2.0], 1, 0.0, None, |_| {}).unwrap();
+        let study =
+            hobtwin::bench::refinement_study(&scene, Refinement::Both, &[1.0, 2.0], 1, 0.0, None, |_| {}).unwrap();
         let change = study.levels[0].change_to_next_c.unwrap();
         println!(
             "{name}: max change core {:.4} z2mm {:.4} top {:.4} °C",
