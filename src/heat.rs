@@ -33,7 +33,8 @@ impl Default for ElementHeat {
     }
 }
 
-/// Evaluates the element terms at nodal temperatures `temps` (K) and water fractions `water`.
+/// Evaluates the element terms at nodal temperatures `temps` (K) and water concentrations `water`
+/// (kg/m³), held fixed (the heat-only model).
 ///
 /// `capacity_coefficient` multiplies the storage Jacobian, `flux_coefficient` the conduction
 /// Jacobian (the vectors are returned unscaled). With `exact_jacobian` false the nonsymmetric
@@ -55,14 +56,14 @@ pub fn element_heat(
     for (xi, eta, w) in tensor_points(GAUSS_3) {
         let p = q9_point(coords, xi, eta)?;
         let dv = axisymmetric_measure(p.r, p.det_jacobian, w);
-        let (mut t, mut phi, mut gr, mut gz) = (0.0, 0.0, 0.0, 0.0);
+        let (mut t, mut cw, mut gr, mut gz) = (0.0, 0.0, 0.0, 0.0);
         for a in 0..9 {
             t += p.shape[a] * temps[a];
-            phi += p.shape[a] * water[a];
+            cw += p.shape[a] * water[a];
             gr += p.gradient[a][0] * temps[a];
             gz += p.gradient[a][1] * temps[a];
         }
-        let s = material.state(t, phi);
+        let s = material.state(t, cw);
         let cap = capacity_coefficient * s.heat_capacity_j_m3k * dv;
         let k = flux_coefficient * s.conductivity_w_mk * dv;
         let dk = if exact_jacobian {
@@ -134,11 +135,11 @@ mod tests {
     #[test]
     fn jacobian_matches_finite_differences() {
         let material = Material::Meat {
-            solid_density_kg_m3: 1330.0,
+            dry_density_kg_m3: 0.25 * 1330.0,
             conductivity_g: 0.3,
         };
         let temps: [f64; 9] = std::array::from_fn(|a| 300.0 + 7.0 * a as f64 + (a * a) as f64);
-        let water = [0.75; 9];
+        let water = [0.75 * 997.2; 9];
         let (ch, cf) = (3.0, 0.7);
         let mut base = ElementHeat::default();
         element_heat(&coords(), &temps, &water, &material, ch, cf, true, &mut base).unwrap();
@@ -167,9 +168,11 @@ mod tests {
 
     #[test]
     fn uniform_temperature_has_no_conduction_flux() {
-        let material = Material::Gel;
+        let material = Material::Gel {
+            dry_density_kg_m3: 17.0,
+        };
         let mut e = ElementHeat::default();
-        element_heat(&coords(), &[350.0; 9], &[1.0; 9], &material, 1.0, 1.0, true, &mut e).unwrap();
+        element_heat(&coords(), &[350.0; 9], &[980.0; 9], &material, 1.0, 1.0, true, &mut e).unwrap();
         // Round-off only: Σ_a ∇N_a = 0 exactly, so k ∇T·∇N_i is of order ε·k·T/h·volume.
         assert!(e.conduction.abs().max() < 1e-12, "{}", e.conduction.abs().max());
     }

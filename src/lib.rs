@@ -38,6 +38,7 @@ pub mod scene;
 pub mod simulate;
 pub mod solver;
 pub mod twin;
+pub mod whc;
 
 pub use scene::Scene;
 pub use twin::{Inputs, Outputs, Twin, TwinError, TwinState};

@@ -39,6 +39,12 @@ fn quadratic_integral(c: &[f64; 3], theta: f64) -> (f64, f64) {
     (integral, quadratic(c, theta).0)
 }
 
+/// Specific enthalpy of liquid water h_w(T) = ∫₀^θ C_p,w dθ (J/kg) and C_p,w (J/(kg K)).
+#[inline]
+pub fn water_enthalpy(t_k: f64) -> (f64, f64) {
+    quadratic_integral(&water::SPECIFIC_HEAT_J_KGK, t_k - ZERO_CELSIUS_K)
+}
+
 /// Properties at one point.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ThermalState {
@@ -46,26 +52,35 @@ pub struct ThermalState {
     pub enthalpy_j_m3: f64,
     /// Volumetric heat capacity ∂H/∂T = ρ_eff C_p,eff (J/(m³ K)).
     pub heat_capacity_j_m3k: f64,
+    /// ∂H/∂c_w at fixed T: the specific enthalpy the water carries (J/kg).
+    pub enthalpy_per_water_j_kg: f64,
     /// Thermal conductivity k_eff (W/(m K)).
     pub conductivity_w_mk: f64,
     /// ∂k_eff/∂T (W/(m K²)).
     pub conductivity_slope_w_mk2: f64,
+    /// ∂k_eff/∂c_w (W m² /(K kg)).
+    pub conductivity_water_slope: f64,
 }
 
-/// A thermal material law.
+/// A thermal material law. Water enters as the concentration c_w = φ_w ρ̄_w (kg/m³, Eq. 13); the
+/// dry solid per unit volume ρ_dry is conserved, so H(T, c_w) = ρ_dry h_s(T) + c_w h_w(T), which
+/// equals Eqs. 17–18 at the initial water content.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Material {
-    /// Meat: a protein solid saturated with water. ρ, C_p mixed by Eqs. 17–18 (mass fractions,
-    /// written per volume: ρC_p = (1 − φ_w) ρ̄_s C_p,s + φ_w ρ̄_w C_p,w), k by Eqs. 19 and 22.
+    /// Meat: a protein solid saturated with water. C_p by Eqs. 18, 21; k by Eqs. 19 and 22 with
+    /// φ_w = c_w/ρ̄_w.
     Meat {
-        /// ρ̄_p, intrinsic density of the solid (kg/m³), Table 1: 1330.
-        solid_density_kg_m3: f64,
+        /// ρ_dry = (1 − φ_w,0) ρ̄_p, dry solid mass per product volume (kg/m³).
+        dry_density_kg_m3: f64,
         /// g of Eq. 22 (0 = parallel model, 1 = series model), Table 1: 0.
         conductivity_g: f64,
     },
-    /// Gellan gel: water properties only (Eq. 23).
-    Gel,
-    /// Constant properties (the pan; analytic checks).
+    /// Gellan gel: water properties only (Eq. 23): its solid is given water's heat capacity.
+    Gel {
+        /// Dry solid mass per product volume (kg/m³).
+        dry_density_kg_m3: f64,
+    },
+    /// Constant properties (the pan; analytic checks); independent of water.
     Constant {
         /// ρ (kg/m³).
         density_kg_m3: f64,
@@ -77,42 +92,48 @@ pub enum Material {
 }
 
 impl Material {
-    /// Properties at temperature `t_k` (K) and water volume fraction `phi_w` (–).
+    /// Properties at temperature `t_k` (K) and water concentration `c_w` (kg/m³).
     #[inline]
-    pub fn state(&self, t_k: f64, phi_w: f64) -> ThermalState {
+    pub fn state(&self, t_k: f64, c_w: f64) -> ThermalState {
         let theta = t_k - ZERO_CELSIUS_K;
         match *self {
             Material::Meat {
-                solid_density_kg_m3,
+                dry_density_kg_m3,
                 conductivity_g,
             } => {
+                let rho_w = water::DENSITY_KG_M3;
+                let phi_w = c_w / rho_w;
                 let phi_s = 1.0 - phi_w;
                 let (hw, cw) = quadratic_integral(&water::SPECIFIC_HEAT_J_KGK, theta);
                 let (hs, cs) = quadratic_integral(&protein::SPECIFIC_HEAT_J_KGK, theta);
-                let rho_w = water::DENSITY_KG_M3;
                 let (kp, dkp) = quadratic(&protein::CONDUCTIVITY_W_MK, theta);
                 let kw = water::CONDUCTIVITY_W_MK;
                 // Eq. 22 over the two phases: parallel (Eq. 19) and series bounds.
                 let k_parallel = phi_s * kp + phi_w * kw;
-                let dk_parallel = phi_s * dkp;
                 let series_inv = phi_s / kp + phi_w / kw;
                 let k_series = 1.0 / series_inv;
-                let dk_series = k_series * k_series * phi_s * dkp / (kp * kp);
                 let g = conductivity_g;
+                let dk_dt = g * k_series * k_series * phi_s * dkp / (kp * kp) + (1.0 - g) * phi_s * dkp;
+                // ∂/∂φ_w: parallel kw − kp; series −k²(1/kw − 1/kp).
+                let dk_dphi = g * (-k_series * k_series * (1.0 / kw - 1.0 / kp)) + (1.0 - g) * (kw - kp);
                 ThermalState {
-                    enthalpy_j_m3: phi_s * solid_density_kg_m3 * hs + phi_w * rho_w * hw,
-                    heat_capacity_j_m3k: phi_s * solid_density_kg_m3 * cs + phi_w * rho_w * cw,
+                    enthalpy_j_m3: dry_density_kg_m3 * hs + c_w * hw,
+                    heat_capacity_j_m3k: dry_density_kg_m3 * cs + c_w * cw,
+                    enthalpy_per_water_j_kg: hw,
                     conductivity_w_mk: g * k_series + (1.0 - g) * k_parallel,
-                    conductivity_slope_w_mk2: g * dk_series + (1.0 - g) * dk_parallel,
+                    conductivity_slope_w_mk2: dk_dt,
+                    conductivity_water_slope: dk_dphi / rho_w,
                 }
             }
-            Material::Gel => {
+            Material::Gel { dry_density_kg_m3 } => {
                 let (hw, cw) = quadratic_integral(&water::SPECIFIC_HEAT_J_KGK, theta);
                 ThermalState {
-                    enthalpy_j_m3: water::DENSITY_KG_M3 * hw,
-                    heat_capacity_j_m3k: water::DENSITY_KG_M3 * cw,
+                    enthalpy_j_m3: (dry_density_kg_m3 + c_w) * hw,
+                    heat_capacity_j_m3k: (dry_density_kg_m3 + c_w) * cw,
+                    enthalpy_per_water_j_kg: hw,
                     conductivity_w_mk: water::CONDUCTIVITY_W_MK,
                     conductivity_slope_w_mk2: 0.0,
+                    conductivity_water_slope: 0.0,
                 }
             }
             Material::Constant {
@@ -124,21 +145,28 @@ impl Material {
                 ThermalState {
                     enthalpy_j_m3: rho_c * theta,
                     heat_capacity_j_m3k: rho_c,
+                    enthalpy_per_water_j_kg: 0.0,
                     conductivity_w_mk,
                     conductivity_slope_w_mk2: 0.0,
+                    conductivity_water_slope: 0.0,
                 }
             }
         }
     }
 
-    /// Effective density ρ_eff (kg/m³), Eq. 17 (Eq. 23 for the gel).
-    pub fn density_kg_m3(&self, phi_w: f64) -> f64 {
+    /// Dry solid mass per product volume (kg/m³); zero for constant materials.
+    pub fn dry_density_kg_m3(&self) -> f64 {
         match *self {
-            Material::Meat {
-                solid_density_kg_m3, ..
-            } => (1.0 - phi_w) * solid_density_kg_m3 + phi_w * water::DENSITY_KG_M3,
-            Material::Gel => water::DENSITY_KG_M3,
+            Material::Meat { dry_density_kg_m3, .. } | Material::Gel { dry_density_kg_m3 } => dry_density_kg_m3,
+            Material::Constant { .. } => 0.0,
+        }
+    }
+
+    /// Effective density ρ_eff = ρ_dry + c_w (kg/m³), Eq. 17 at the initial water content.
+    pub fn density_kg_m3(&self, c_w: f64) -> f64 {
+        match *self {
             Material::Constant { density_kg_m3, .. } => density_kg_m3,
+            _ => self.dry_density_kg_m3() + c_w,
         }
     }
 }
@@ -148,29 +176,43 @@ mod tests {
     use super::*;
 
     const MEAT: Material = Material::Meat {
-        solid_density_kg_m3: 1330.0,
+        dry_density_kg_m3: 0.25 * 1330.0,
         conductivity_g: 0.0,
     };
+    const C_075: f64 = 0.75 * water::DENSITY_KG_M3;
 
     #[test]
-    fn heat_capacity_is_the_enthalpy_derivative() {
+    fn capacities_and_slopes_are_the_derivatives() {
+        let meat_series = Material::Meat {
+            dry_density_kg_m3: 0.25 * 1330.0,
+            conductivity_g: 0.7,
+        };
         for m in [
             MEAT,
-            Material::Meat {
-                solid_density_kg_m3: 1330.0,
-                conductivity_g: 0.7,
+            meat_series,
+            Material::Gel {
+                dry_density_kg_m3: 17.0,
             },
-            Material::Gel,
         ] {
             for theta in [0.0, 23.4, 71.0, 140.0] {
                 let t = ZERO_CELSIUS_K + theta;
                 let h = 1e-4;
-                let (p, q) = (m.state(t + h, 0.75), m.state(t - h, 0.75));
-                let s = m.state(t, 0.75);
+                let (p, q) = (m.state(t + h, C_075), m.state(t - h, C_075));
+                let s = m.state(t, C_075);
                 let fd = (p.enthalpy_j_m3 - q.enthalpy_j_m3) / (2.0 * h);
                 assert!((fd - s.heat_capacity_j_m3k).abs() < 1e-6 * s.heat_capacity_j_m3k);
                 let dk = (p.conductivity_w_mk - q.conductivity_w_mk) / (2.0 * h);
                 assert!((dk - s.conductivity_slope_w_mk2).abs() < 1e-9);
+                let hc = 1e-3;
+                let (pc, qc) = (m.state(t, C_075 + hc), m.state(t, C_075 - hc));
+                let fdh = (pc.enthalpy_j_m3 - qc.enthalpy_j_m3) / (2.0 * hc);
+                assert!((fdh - s.enthalpy_per_water_j_kg).abs() < 1e-6 * s.enthalpy_per_water_j_kg.abs().max(1.0));
+                let fdk = (pc.conductivity_w_mk - qc.conductivity_w_mk) / (2.0 * hc);
+                assert!(
+                    (fdk - s.conductivity_water_slope).abs() < 1e-9,
+                    "{fdk} vs {}",
+                    s.conductivity_water_slope
+                );
             }
         }
     }
@@ -179,7 +221,7 @@ mod tests {
     fn verification_mixing_matches_the_issue_definition() {
         // ρ = 0.25·1330 + 0.75·997.2; cp by mass fractions; k = 0.25 k_p(T) + 0.75·0.57.
         let theta: f64 = 50.0;
-        let s = MEAT.state(ZERO_CELSIUS_K + theta, 0.75);
+        let s = MEAT.state(ZERO_CELSIUS_K + theta, C_075);
         let rho = 0.25 * 1330.0 + 0.75 * 997.2;
         let (xs, xw) = (0.25 * 1330.0 / rho, 0.75 * 997.2 / rho);
         let cp_s = 2.008 + 1.209e-3 * theta - 1.313e-6 * theta.powi(2);
@@ -188,6 +230,6 @@ mod tests {
         let k = 0.25 * (0.1788 + 1.196e-3 * theta - 2.718e-6 * theta.powi(2)) + 0.75 * 0.57;
         assert!((s.heat_capacity_j_m3k - rho_cp).abs() < 1e-9 * rho_cp);
         assert!((s.conductivity_w_mk - k).abs() < 1e-14);
-        assert!((MEAT.density_kg_m3(0.75) - rho).abs() < 1e-12);
+        assert!((MEAT.density_kg_m3(C_075) - rho).abs() < 1e-12);
     }
 }

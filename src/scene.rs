@@ -81,16 +81,19 @@ pub enum MaterialConfig {
 }
 
 impl MaterialConfig {
-    pub fn material(&self) -> Material {
+    /// The material law for a product whose initial water volume fraction is `phi_w0`.
+    pub fn material(&self, phi_w0: f64) -> Material {
         match *self {
             MaterialConfig::Meat {
                 solid_density_kg_m3,
                 conductivity_g,
             } => Material::Meat {
-                solid_density_kg_m3,
+                dry_density_kg_m3: (1.0 - phi_w0) * solid_density_kg_m3,
                 conductivity_g,
             },
-            MaterialConfig::Gel => Material::Gel,
+            MaterialConfig::Gel => Material::Gel {
+                dry_density_kg_m3: (1.0 - phi_w0) * crate::material::water::DENSITY_KG_M3,
+            },
             MaterialConfig::Constant {
                 density_kg_m3,
                 specific_heat_j_kgk,

@@ -327,7 +327,7 @@ impl Model {
             .collect();
 
         Ok(Model {
-            product_material: scene.product.material.material(),
+            product_material: scene.product.material.material(scene.product.water_volume_fraction),
             pan_material,
             element_positions,
             face_positions,
@@ -414,8 +414,8 @@ pub struct TwinState {
     pub placed_at_s: Option<f64>,
     /// Nodal temperatures (K).
     pub temperature_k: Vec<f64>,
-    /// Nodal water volume fractions φ_w (–); constant until moisture transport is modelled.
-    pub water_fraction: Vec<f64>,
+    /// Nodal water concentrations c_w = φ_w ρ̄_w (kg/m³); constant in the heat-only model.
+    pub water_kg_m3: Vec<f64>,
     /// Objective pan temperature of the control law (K).
     pub target_k: f64,
     previous_temperature_k: Vec<f64>,
@@ -497,7 +497,7 @@ impl Twin {
                 *t = initial_temperature_c + ZERO_CELSIUS_K;
             }
         }
-        let water_fraction = vec![scene.product.water_volume_fraction; n];
+        let water_kg_m3 = vec![scene.product.water_volume_fraction * crate::material::water::DENSITY_KG_M3; n];
         let target_k = model.hob.as_ref().map_or(f64::NAN, |h| h.control.target_k);
         let work = Workspace::new(&model);
         let state = TwinState {
@@ -505,7 +505,7 @@ impl Twin {
             placed_at_s: None,
             previous_temperature_k: temperature_k.clone(),
             temperature_k,
-            water_fraction,
+            water_kg_m3,
             target_k,
             moment: vec![0.0; n],
             previous_moment: vec![0.0; n],
@@ -865,7 +865,7 @@ fn assemble(
 
     for (e, el) in mesh.elements.iter().enumerate() {
         let t_e = el.map(|n| temps[n]);
-        let w_e = el.map(|n| state.water_fraction[n]);
+        let w_e = el.map(|n| state.water_kg_m3[n]);
         element_heat(
             &mesh.element_coords(e),
             &t_e,
