@@ -33,6 +33,7 @@ pub mod heat;
 pub mod hob;
 pub mod material;
 pub mod mesh;
+pub mod moisture;
 pub mod quadrature;
 pub mod scene;
 pub mod simulate;

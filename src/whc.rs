@@ -52,17 +52,24 @@ impl WaterHoldingCapacity {
     /// WHC (kg water/kg dry) and its temperature slope (1/K) at `t_k`.
     #[inline]
     pub fn value(&self, t_k: f64) -> (f64, f64) {
+        let (w, dw, _) = self.value_with_curvature(t_k);
+        (w, dw)
+    }
+
+    /// WHC, its slope (1/K) and curvature (1/K²) at `t_k`.
+    #[inline]
+    pub fn value_with_curvature(&self, t_k: f64) -> (f64, f64, f64) {
         let theta_raw = t_k - ZERO_CELSIUS_K;
         let theta = theta_raw.clamp(self.fit_min_c, self.fit_max_c);
         let e = self.a2 * (self.a3_per_c * (theta - self.t0_c)).exp();
         let denom = 1.0 + e;
         let whc = self.c - self.a1 / denom;
-        let slope = if theta == theta_raw {
-            self.a1 * self.a3_per_c * e / (denom * denom)
-        } else {
-            0.0
-        };
-        (whc, slope)
+        if theta != theta_raw {
+            return (whc, 0.0, 0.0);
+        }
+        let slope = self.a1 * self.a3_per_c * e / (denom * denom);
+        let curvature = self.a1 * self.a3_per_c * self.a3_per_c * e * (1.0 - e) / (denom * denom * denom);
+        (whc, slope, curvature)
     }
 }
 
@@ -109,6 +116,12 @@ mod tests {
                 let h = 1e-5;
                 let fd = (w.value(t + h).0 - w.value(t - h).0) / (2.0 * h);
                 assert!((fd - w.value(t).1).abs() < 1e-6 * fd.abs().max(1e-3));
+                let fd2 = (w.value(t + h).1 - w.value(t - h).1) / (2.0 * h);
+                let curvature = w.value_with_curvature(t).2;
+                assert!(
+                    (fd2 - curvature).abs() < 1e-5 * fd2.abs().max(1e-4),
+                    "{fd2} vs {curvature}"
+                );
             }
         }
     }
