@@ -19,8 +19,19 @@ pub struct HeatRates {
     pub pan_air_loss_w: f64,
     /// Convective loss of the product.
     pub product_air_loss_w: f64,
-    /// Evaporation heat sink at the contact.
+    /// Evaporation heat sink: at the contact (Eqs. 25–26), boiling inside, free faces; with the
+    /// moisture model it includes the sensible enthalpy of the water leaving.
     pub evaporation_w: f64,
+    /// Enthalpy carried away by dripping water.
+    pub drip_w: f64,
+    /// Water evaporated at the contact (kg/s).
+    pub contact_evaporation_kg_s: f64,
+    /// Water boiled inside the product (kg/s).
+    pub boiling_kg_s: f64,
+    /// Water evaporated from the top and side (kg/s).
+    pub free_face_evaporation_kg_s: f64,
+    /// Water dripped from the side (kg/s).
+    pub drip_kg_s: f64,
 }
 
 impl HeatRates {
@@ -34,6 +45,11 @@ impl HeatRates {
             pan_air_loss_w: a * self.pan_air_loss_w + b * other.pan_air_loss_w,
             product_air_loss_w: a * self.product_air_loss_w + b * other.product_air_loss_w,
             evaporation_w: a * self.evaporation_w + b * other.evaporation_w,
+            drip_w: a * self.drip_w + b * other.drip_w,
+            contact_evaporation_kg_s: a * self.contact_evaporation_kg_s + b * other.contact_evaporation_kg_s,
+            boiling_kg_s: a * self.boiling_kg_s + b * other.boiling_kg_s,
+            free_face_evaporation_kg_s: a * self.free_face_evaporation_kg_s + b * other.free_face_evaporation_kg_s,
+            drip_kg_s: a * self.drip_kg_s + b * other.drip_kg_s,
         }
     }
 }
@@ -48,6 +64,13 @@ pub struct EnergyLedger {
     pub pan_air_loss_j: f64,
     pub product_air_loss_j: f64,
     pub evaporation_j: f64,
+    pub drip_j: f64,
+    pub contact_evaporation_kg: f64,
+    pub boiling_kg: f64,
+    pub free_face_evaporation_kg: f64,
+    pub drip_kg: f64,
+    /// Water in the product at switch-on (kg).
+    pub water_initial_kg: f64,
     /// Enthalpy of the pan at switch-on (J, relative to 0 °C).
     pub pan_initial_j: f64,
     /// Enthalpy of the product at switch-on (J, relative to 0 °C).
@@ -64,6 +87,33 @@ impl EnergyLedger {
         self.pan_air_loss_j += rates.pan_air_loss_w * dt_s;
         self.product_air_loss_j += rates.product_air_loss_w * dt_s;
         self.evaporation_j += rates.evaporation_w * dt_s;
+        self.drip_j += rates.drip_w * dt_s;
+        self.contact_evaporation_kg += rates.contact_evaporation_kg_s * dt_s;
+        self.boiling_kg += rates.boiling_kg_s * dt_s;
+        self.free_face_evaporation_kg += rates.free_face_evaporation_kg_s * dt_s;
+        self.drip_kg += rates.drip_kg_s * dt_s;
+    }
+
+    /// Water evaporated by every route (kg).
+    pub fn evaporated_kg(&self) -> f64 {
+        self.contact_evaporation_kg + self.boiling_kg + self.free_face_evaporation_kg
+    }
+
+    /// The water balance with `remaining_kg` in the product.
+    pub fn water_balance(&self, remaining_kg: f64) -> WaterBalance {
+        let residual = self.water_initial_kg - remaining_kg - self.evaporated_kg() - self.drip_kg;
+        WaterBalance {
+            initial_kg: self.water_initial_kg,
+            remaining_kg,
+            evaporated_kg: self.evaporated_kg(),
+            dripped_kg: self.drip_kg,
+            residual_kg: residual,
+            residual_fraction: if self.water_initial_kg > 0.0 {
+                residual / self.water_initial_kg
+            } else {
+                0.0
+            },
+        }
     }
 
     /// Energy brought into the system (J): deposited by the hob or delivered by a prescribed pan.
@@ -75,7 +125,7 @@ impl EnergyLedger {
     pub fn balance(&self, pan_j: f64, product_j: f64) -> EnergyBalance {
         let stored = (pan_j - self.pan_initial_j) + (product_j - self.product_initial_j);
         let lost = self.pan_air_loss_j + self.product_air_loss_j;
-        let residual = self.supplied_j() - stored - lost - self.evaporation_j;
+        let residual = self.supplied_j() - stored - lost - self.evaporation_j - self.drip_j;
         let supplied = self.supplied_j();
         EnergyBalance {
             supplied_j: supplied,
@@ -83,13 +133,26 @@ impl EnergyLedger {
             stored_product_j: product_j - self.product_initial_j,
             lost_to_air_j: lost,
             evaporation_j: self.evaporation_j,
+            drip_j: self.drip_j,
             residual_j: residual,
             residual_fraction: if supplied.abs() > 0.0 { residual / supplied } else { 0.0 },
         }
     }
 }
 
-/// Supplied = stored + lost to air + evaporation + residual (J).
+/// Initial = remaining + evaporated + dripped + residual (kg).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct WaterBalance {
+    pub initial_kg: f64,
+    pub remaining_kg: f64,
+    pub evaporated_kg: f64,
+    pub dripped_kg: f64,
+    pub residual_kg: f64,
+    /// residual / initial (–).
+    pub residual_fraction: f64,
+}
+
+/// Supplied = stored + lost to air + evaporation + drip + residual (J).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct EnergyBalance {
     pub supplied_j: f64,
@@ -97,6 +160,7 @@ pub struct EnergyBalance {
     pub stored_product_j: f64,
     pub lost_to_air_j: f64,
     pub evaporation_j: f64,
+    pub drip_j: f64,
     pub residual_j: f64,
     /// residual / supplied (–).
     pub residual_fraction: f64,

@@ -191,15 +191,29 @@ fn run_simulate(
     )?;
     writeln!(
         report,
-        "  energy since switch-on: supplied {:.2} kJ = stored {:.2} kJ (pan {:.2}, product {:.2}) + air {:.2} kJ + evaporation {:.2} kJ; residual {:.2e} of supplied",
+        "  energy since switch-on: supplied {:.2} kJ = stored {:.2} kJ (pan {:.2}, product {:.2}) + air {:.2} kJ + evaporation {:.2} kJ + drip {:.2} kJ; residual {:.2e} of supplied",
         e.supplied_j / 1e3,
         (e.stored_pan_j + e.stored_product_j) / 1e3,
         e.stored_pan_j / 1e3,
         e.stored_product_j / 1e3,
         e.lost_to_air_j / 1e3,
         e.evaporation_j / 1e3,
+        e.drip_j / 1e3,
         e.residual_fraction
     )?;
+    if let Some(w) = &sim.water_balance {
+        writeln!(
+            report,
+            "  water: weight loss {:.2} % (evaporated {:.2} %, dripped {:.2} %); moisture lower/centre/upper {:.2} / {:.2} / {:.2} %; water residual {:.2e}",
+            last.weight_loss_pct,
+            last.evap_loss_pct,
+            last.drip_loss_pct,
+            last.moisture_lower_pct,
+            last.moisture_center_pct,
+            last.moisture_upper_pct,
+            w.residual_fraction
+        )?;
+    }
     emit(&report)
 }
 

@@ -13,7 +13,7 @@
 //!
 //! Inside the product, liquid water above the boiling point boils at the rate
 //! ṁ = β r(T − T_b) s(c_w) (kg/(m³ s)), a stiff relaxation that holds the wet region at T_b (the
-//! boiling zone of Sect. 5.2.1); s(c_w) = 1 − exp(−c_w/c_δ) turns every sink off as the water runs
+//! boiling zone of Sect. 5.2.1); s(c_w) = x²/(1 + x²), x = c_w/c_δ, turns every sink off as the water runs
 //! out, so a dried region stops evaporating and can heat past 100 °C.
 
 use nalgebra::{SMatrix, SVector};
@@ -72,15 +72,16 @@ impl MoistureLaw {
         (w * rho, dw * rho, d2w * rho)
     }
 
-    /// s(c) = 1 − exp(−c/c_δ) (zero for c ≤ 0) and its slope.
+    /// s(c) = x²/(1 + x²) with x = c/c_δ (zero for c ≤ 0) and its slope: C¹ at c = 0, so Newton
+    /// sees no kink where the water runs out, and a sink ∝ c² near zero cannot drive c negative.
     #[inline]
     pub fn availability(&self, c: f64) -> (f64, f64) {
         if c <= 0.0 {
-            (0.0, 0.0)
-        } else {
-            let e = (-c / self.dry_out_kg_m3).exp();
-            (1.0 - e, e / self.dry_out_kg_m3)
+            return (0.0, 0.0);
         }
+        let x = c / self.dry_out_kg_m3;
+        let d = 1.0 + x * x;
+        (x * x / d, 2.0 * x / (d * d) / self.dry_out_kg_m3)
     }
 
     /// Boiling rate ṁ (kg/(m³ s)) and its derivatives by T and c.

@@ -10,6 +10,7 @@ use serde::{Deserialize, Serialize};
 use crate::material::{Material, ZERO_CELSIUS_K};
 use crate::mesh::MeshSpec;
 use crate::solver::LinearSolverKind;
+use crate::whc::WaterHoldingCapacity;
 
 /// A complete scene.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -34,6 +35,10 @@ pub struct Scene {
     #[serde(default)]
     pub evaporation: Option<EvaporationConfig>,
     pub air: AirConfig,
+    /// Water transport, dripping and boiling (Eqs. 13–15, 28, 30–31); absent means heat only,
+    /// with the water content held at its initial value.
+    #[serde(default)]
+    pub moisture: Option<MoistureConfig>,
     #[serde(default)]
     pub mesh: MeshConfig,
     #[serde(default)]
@@ -193,6 +198,69 @@ pub struct AirConfig {
     /// h on the pan's bottom face (W/(m² K)) if it differs from `h_w_m2k` (hob glass).
     #[serde(default)]
     pub pan_bottom_h_w_m2k: Option<f64>,
+}
+
+/// Which water-holding-capacity fit of Eq. 30 applies.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum WhcCurve {
+    Meat,
+    Gel,
+}
+
+impl WhcCurve {
+    pub fn law(self) -> WaterHoldingCapacity {
+        match self {
+            WhcCurve::Meat => WaterHoldingCapacity::MEAT,
+            WhcCurve::Gel => WaterHoldingCapacity::GEL,
+        }
+    }
+}
+
+/// Water in the product.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MoistureConfig {
+    /// D_w, water diffusivity (m²/s), Table 1: 2.104·10⁻⁹.
+    pub diffusivity_m2_s: f64,
+    /// The WHC fit of Eq. 30 (`meat` or `gel`).
+    pub whc: WhcCurve,
+    /// Dripping at the side, j = k_d (c_w − c_eq)⁺ (m/s); Eq. 28 gives no closure (docs/model.md).
+    /// 0 = no dripping (the gel, Sect. 5.2.3).
+    pub drip_coefficient_m_s: f64,
+    /// h_m, vapour mass-transfer coefficient of the free faces (m/s), Table 1: 1.688·10⁻³.
+    pub free_face_mass_transfer_m_s: f64,
+    /// Relative humidity of the air for free-face evaporation (–); not in the paper.
+    #[serde(default = "half")]
+    pub air_relative_humidity: f64,
+    /// T_b (°C), at P_amb = 101 kPa (Table 1).
+    #[serde(default = "hundred")]
+    pub boiling_point_c: f64,
+    /// β, relaxation rate of boiling (kg/(m³ s K)).
+    #[serde(default = "boiling_rate")]
+    pub boiling_rate_kg_m3sk: f64,
+    /// c_δ: below about this concentration the sinks fade out (kg/m³).
+    #[serde(default = "dry_out")]
+    pub dry_out_kg_m3: f64,
+    /// Newton converges when the largest water update is below this (kg/m³).
+    #[serde(default = "water_tolerance")]
+    pub newton_tolerance_kg_m3: f64,
+}
+
+fn half() -> f64 {
+    0.5
+}
+fn hundred() -> f64 {
+    100.0
+}
+fn boiling_rate() -> f64 {
+    100.0
+}
+fn dry_out() -> f64 {
+    16.0
+}
+fn water_tolerance() -> f64 {
+    1e-3
 }
 
 /// Mesh resolution (see [`MeshSpec`]).
@@ -420,6 +488,22 @@ impl Scene {
             c.non_negative("evaporation.rate_constant_per_s", e.rate_constant_per_s);
             c.non_negative("evaporation.water_layer_thickness_m", e.water_layer_thickness_m);
             c.positive("evaporation.latent_heat_j_kg", e.latent_heat_j_kg);
+        }
+        if let Some(m) = &self.moisture {
+            c.positive("moisture.diffusivity_m2_s", m.diffusivity_m2_s);
+            c.non_negative("moisture.drip_coefficient_m_s", m.drip_coefficient_m_s);
+            c.non_negative("moisture.free_face_mass_transfer_m_s", m.free_face_mass_transfer_m_s);
+            c.range("moisture.air_relative_humidity", m.air_relative_humidity, 0.0, 1.0);
+            c.range("moisture.boiling_point_c", m.boiling_point_c, 50.0, 150.0);
+            c.positive("moisture.boiling_rate_kg_m3sk", m.boiling_rate_kg_m3sk);
+            c.positive("moisture.dry_out_kg_m3", m.dry_out_kg_m3);
+            c.positive("moisture.newton_tolerance_kg_m3", m.newton_tolerance_kg_m3);
+            if matches!(p.material, MaterialConfig::Constant { .. }) {
+                c.fail(
+                    "moisture",
+                    "a constant-property product has no water model; use kind = \"meat\" or \"gel\"".into(),
+                );
+            }
         }
         c.temperature("air.temperature_c", self.air.temperature_c);
         c.non_negative("air.h_w_m2k", self.air.h_w_m2k);

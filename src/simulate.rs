@@ -6,7 +6,7 @@ use std::time::Instant;
 
 use serde::Serialize;
 
-use crate::energy::EnergyBalance;
+use crate::energy::{EnergyBalance, WaterBalance};
 use crate::scene::Scene;
 use crate::twin::{Inputs, Twin, TwinError};
 
@@ -64,13 +64,13 @@ impl Row {
             z2mm_c: o.z2mm_c,
             top_c: o.top_c,
             absorbed_energy_j: o.absorbed_energy_j,
-            weight_loss_pct: f64::NAN,
-            evap_loss_pct: f64::NAN,
-            drip_loss_pct: f64::NAN,
+            weight_loss_pct: o.weight_loss_pct,
+            evap_loss_pct: o.evap_loss_pct,
+            drip_loss_pct: o.drip_loss_pct,
             shrinkage_pct: f64::NAN,
-            moisture_lower_pct: f64::NAN,
-            moisture_center_pct: f64::NAN,
-            moisture_upper_pct: f64::NAN,
+            moisture_lower_pct: o.moisture_lower_pct,
+            moisture_center_pct: o.moisture_center_pct,
+            moisture_upper_pct: o.moisture_upper_pct,
         }
     }
 
@@ -108,6 +108,8 @@ pub struct Simulation {
     /// Time from switch-on to placement (s).
     pub preheat_s: f64,
     pub energy_balance: EnergyBalance,
+    /// Present when the scene models moisture.
+    pub water_balance: Option<WaterBalance>,
 }
 
 /// Runs `scene` from switch-on to `duration_s` after placement. `progress` is called with the
@@ -142,6 +144,7 @@ pub fn simulate(scene: &Scene, mut progress: impl FnMut(f64)) -> Result<Simulati
         newton_iterations: stats.newton_iterations,
         preheat_s,
         energy_balance: twin.energy_balance(),
+        water_balance: twin.model().scene.moisture.is_some().then(|| twin.water_balance()),
     })
 }
 
@@ -173,6 +176,7 @@ pub struct Summary<'a> {
     pub newton_iterations: usize,
     pub preheat_s: f64,
     pub energy_balance: &'a EnergyBalance,
+    pub water_balance: Option<&'a WaterBalance>,
     pub scene: &'a Scene,
 }
 
@@ -193,6 +197,7 @@ impl<'a> Summary<'a> {
             newton_iterations: sim.newton_iterations,
             preheat_s: sim.preheat_s,
             energy_balance: &sim.energy_balance,
+            water_balance: sim.water_balance.as_ref(),
             scene,
         }
     }

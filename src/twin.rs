@@ -15,13 +15,17 @@ use crate::assembly::{scatter_matrix, scatter_vector, SparsityPattern};
 use crate::contact::{contact_face, prescribed_contact_face};
 use crate::convection::convection_face;
 use crate::element::{axisymmetric_measure, edge_point, q9_shape};
-use crate::energy::{EnergyBalance, EnergyLedger, HeatRates};
+use crate::energy::{EnergyBalance, EnergyLedger, HeatRates, WaterBalance};
 use crate::evaporation::{evaporation_face, EvaporationLaw};
 use crate::heat::{element_heat, element_volume_weights, ElementHeat};
 use crate::hob::FryingSensorControl;
-use crate::material::{Material, ZERO_CELSIUS_K};
+use crate::material::{water, Material, ZERO_CELSIUS_K};
 use crate::mesh::{Body, FaceKind, Geometry, Mesh, PanGeometry};
-use crate::quadrature::GAUSS_3;
+use crate::moisture::{
+    element_heat_water, saturated_vapour_density, smooth_ramp, water_outflow_face, BoilingLaw, ElementCoupled,
+    MoistureLaw,
+};
+use crate::quadrature::{tensor_points, GAUSS_3};
 use crate::scene::{Integrator, PanConfig, Scene};
 use crate::solver::{LinearSolverKind, SolverError, SparseSolver, SymbolicFactorization};
 
@@ -91,6 +95,17 @@ pub struct Outputs {
     pub absorbed_energy_j: f64,
     /// Energy balance residual / energy supplied since switch-on (–).
     pub energy_residual_fraction: f64,
+    /// Mass lost since placement, % of the initial product mass (Sect. 5.2.2); NaN without moisture.
+    pub weight_loss_pct: f64,
+    /// Of which evaporated (contact, boiling, free faces) and dripped (%).
+    pub evap_loss_pct: f64,
+    pub drip_loss_pct: f64,
+    /// Wet-basis water content of the central 20 mm core: lower 2 mm, centre, upper 3 mm (%, Sect. 3.7).
+    pub moisture_lower_pct: f64,
+    pub moisture_center_pct: f64,
+    pub moisture_upper_pct: f64,
+    /// Water balance residual / initial water (–).
+    pub water_residual_fraction: f64,
 }
 
 /// Counters of the numerical work done.
@@ -98,7 +113,12 @@ pub struct Outputs {
 pub struct SolverStats {
     pub steps: usize,
     pub newton_iterations: usize,
+    /// Steps whose Newton iteration failed and were retried shorter.
+    pub retried_steps: usize,
 }
+
+/// Shortest step a failed step is retried with (s); below it the failure is reported.
+const MIN_RETRY_STEP_S: f64 = 1e-4;
 
 /// Interpolation of the temperature field at a fixed point.
 #[derive(Debug, Clone)]
@@ -162,6 +182,75 @@ pub struct Model {
     z2mm: PointProbe,
     /// (node, weight) with Σ weight = 1: the area-weighted mean of the top face.
     top_weights: Vec<(usize, f64)>,
+    unknowns: usize,
+    initial_water_kg_m3: f64,
+    product_initial_mass_kg: f64,
+    moisture: Option<MoistureModel>,
+}
+
+/// Height of the lower and upper moisture samples (m) and the sample radius (m), Sect. 3.7.
+pub const MOISTURE_LOWER_M: f64 = 0.002;
+pub const MOISTURE_UPPER_M: f64 = 0.003;
+pub const MOISTURE_SAMPLE_RADIUS_M: f64 = 0.010;
+/// Width of the C¹ ramp at the boiling point (K).
+const BOILING_SMOOTHING_K: f64 = 0.5;
+/// Width of the C¹ ramp of the drip law (kg/m³).
+const DRIP_SMOOTHING_KG_M3: f64 = 2.0;
+
+/// A product face's unknowns [T a, m, b, c a, m, b] and their block positions.
+type CoupledFace = ([usize; 6], [[usize; 6]; 6]);
+
+/// The water part of the model.
+#[derive(Debug)]
+struct MoistureModel {
+    law: MoistureLaw,
+    /// Positions of the coupled 18×18 blocks of product elements.
+    element_positions: Vec<Option<[[usize; 18]; 18]>>,
+    /// Unknowns [T a, m, b, c a, m, b] and block positions of product top and side faces.
+    face_positions: Vec<Option<CoupledFace>>,
+    /// The same for the product's contact faces.
+    contact_positions: Vec<CoupledFace>,
+    drip_coefficient_m_s: f64,
+    free_face_mass_transfer_m_s: f64,
+    air_vapour_density_kg_m3: f64,
+    tolerance_kg_m3: f64,
+    /// Lower, central and upper samples of the central 20 mm core: (node, ∫N dΩ) and volume.
+    zones: [(Vec<(usize, f64)>, f64); 3],
+    water_dof_offset: usize,
+}
+
+/// Nodal weights w_i = ∫_zone N_i dΩ and the volume of the part of the (undeformed) product with
+/// r ≤ r_max and z_lo ≤ z ≤ z_hi, integrated exactly on each element's intersection with it.
+fn zone_weights(mesh: &Mesh, r_max: f64, z_lo: f64, z_hi: f64) -> (Vec<(usize, f64)>, f64) {
+    let block = &mesh.product_block;
+    let nr = block.r_breaks.len() - 1;
+    let mut weights = std::collections::BTreeMap::new();
+    let mut volume = 0.0;
+    for (j, zs) in block.z_breaks.windows(2).enumerate() {
+        for (i, rs) in block.r_breaks.windows(2).enumerate() {
+            let (r0, r1) = (rs[0], rs[1].min(r_max));
+            let (z0, z1) = (zs[0].max(z_lo), zs[1].min(z_hi));
+            if r1 <= r0 || z1 <= z0 {
+                continue;
+            }
+            let e = block.first_element + j * nr + i;
+            let to_ref = |x: f64, a: f64, b: f64| 2.0 * (x - a) / (b - a) - 1.0;
+            let (xa, xb) = (to_ref(r0, rs[0], rs[1]), to_ref(r1, rs[0], rs[1]));
+            let (ea, eb) = (to_ref(z0, zs[0], zs[1]), to_ref(z1, zs[0], zs[1]));
+            let coords = mesh.element_coords(e);
+            for (s, t, w) in tensor_points(GAUSS_3) {
+                let xi = 0.5 * (xa + xb) + 0.5 * (xb - xa) * s;
+                let eta = 0.5 * (ea + eb) + 0.5 * (eb - ea) * t;
+                let p = crate::element::q9_point(&coords, xi, eta).expect("checked when the model was built");
+                let dv = axisymmetric_measure(p.r, p.det_jacobian, w * 0.25 * (xb - xa) * (eb - ea));
+                volume += dv;
+                for a in 0..9 {
+                    *weights.entry(mesh.elements[e][a]).or_insert(0.0) += p.shape[a] * dv;
+                }
+            }
+        }
+    }
+    (weights.into_iter().collect(), volume)
 }
 
 impl Model {
@@ -195,6 +284,15 @@ impl Model {
         };
         let mesh = Mesh::build(&geometry, &scene.mesh.spec());
         let n = mesh.node_count();
+        let product_material = scene.product.material.material(scene.product.water_volume_fraction);
+        let initial_water_kg_m3 = scene.product.water_volume_fraction * water::DENSITY_KG_M3;
+        let product_first = mesh.product_nodes.start;
+        let water_dof = |node: usize| n + node - product_first;
+        let unknowns = if scene.moisture.is_some() {
+            n + mesh.product_nodes.len()
+        } else {
+            n
+        };
 
         for e in 0..mesh.elements.len() {
             if let Err(d) = crate::element::q9_point(&mesh.element_coords(e), 0.0, 0.0) {
@@ -208,9 +306,15 @@ impl Model {
 
         // Sparsity: element blocks, contact blocks, and the sensor column of the power law.
         let mut pairs: Vec<(usize, usize)> = Vec::new();
-        for el in &mesh.elements {
-            for &a in el {
-                for &b in el {
+        for (e, el) in mesh.elements.iter().enumerate() {
+            let coupled = scene.moisture.is_some() && mesh.element_body[e] == Body::Product;
+            let dofs: Vec<usize> = if coupled {
+                el.iter().copied().chain(el.iter().map(|&a| water_dof(a))).collect()
+            } else {
+                el.to_vec()
+            };
+            for &a in &dofs {
+                for &b in &dofs {
                     pairs.push((a, b));
                 }
             }
@@ -224,13 +328,18 @@ impl Model {
                 }
             }
         }
-        let solver_kind = scene.time.linear_solver;
+        // The coupled heat–water Jacobian is not symmetric: LU.
+        let solver_kind = if scene.moisture.is_some() {
+            LinearSolverKind::Lu
+        } else {
+            scene.time.linear_solver
+        };
         if let (Some(sensor), LinearSolverKind::Lu) = (mesh.pan_sensor_node, solver_kind) {
             for i in mesh.pan_nodes.clone() {
                 pairs.push((i, sensor));
             }
         }
-        let pattern = SparsityPattern::from_pairs(n, pairs);
+        let pattern = SparsityPattern::from_pairs(unknowns, pairs);
         let element_positions = mesh.elements.iter().map(|el| pattern.block_positions(el, el)).collect();
         let face_positions = mesh
             .faces
@@ -254,6 +363,77 @@ impl Model {
                 },
             })
             .collect();
+        let moisture = scene.moisture.as_ref().map(|m| {
+            let coupled = |nodes: &[usize; 3]| -> [usize; 6] {
+                [
+                    nodes[0],
+                    nodes[1],
+                    nodes[2],
+                    water_dof(nodes[0]),
+                    water_dof(nodes[1]),
+                    water_dof(nodes[2]),
+                ]
+            };
+            let height = scene.product.height_m;
+            let zone = |z_lo: f64, z_hi: f64| zone_weights(&mesh, MOISTURE_SAMPLE_RADIUS_M, z_lo, z_hi);
+            let dry = product_material.dry_density_kg_m3();
+            MoistureModel {
+                law: MoistureLaw {
+                    diffusivity_m2_s: m.diffusivity_m2_s,
+                    whc: m.whc.law(),
+                    dry_density_kg_m3: dry,
+                    boiling: BoilingLaw {
+                        boiling_point_k: m.boiling_point_c + ZERO_CELSIUS_K,
+                        rate_kg_m3sk: m.boiling_rate_kg_m3sk,
+                        smoothing_k: BOILING_SMOOTHING_K,
+                    },
+                    dry_out_kg_m3: m.dry_out_kg_m3,
+                    latent_heat_j_kg: scene.evaporation.as_ref().map_or(2.26e6, |e| e.latent_heat_j_kg),
+                },
+                element_positions: mesh
+                    .elements
+                    .iter()
+                    .enumerate()
+                    .map(|(e, el)| {
+                        (mesh.element_body[e] == Body::Product).then(|| {
+                            let dofs: [usize; 18] =
+                                std::array::from_fn(|k| if k < 9 { el[k] } else { water_dof(el[k - 9]) });
+                            pattern.block_positions(&dofs, &dofs)
+                        })
+                    })
+                    .collect(),
+                face_positions: mesh
+                    .faces
+                    .iter()
+                    .map(|f| {
+                        matches!(f.kind, FaceKind::ProductTop | FaceKind::ProductSide).then(|| {
+                            let dofs = coupled(&f.nodes);
+                            (dofs, pattern.block_positions(&dofs, &dofs))
+                        })
+                    })
+                    .collect(),
+                contact_positions: mesh
+                    .contact
+                    .iter()
+                    .map(|c| {
+                        let dofs = coupled(&c.product);
+                        (dofs, pattern.block_positions(&dofs, &dofs))
+                    })
+                    .collect(),
+                drip_coefficient_m_s: m.drip_coefficient_m_s,
+                free_face_mass_transfer_m_s: m.free_face_mass_transfer_m_s,
+                air_vapour_density_kg_m3: m.air_relative_humidity
+                    * saturated_vapour_density(scene.air.temperature_c + ZERO_CELSIUS_K).0,
+                tolerance_kg_m3: m.newton_tolerance_kg_m3,
+                zones: [
+                    zone(0.0, MOISTURE_LOWER_M),
+                    zone(MOISTURE_LOWER_M, height - MOISTURE_UPPER_M),
+                    zone(height - MOISTURE_UPPER_M, height),
+                ],
+                water_dof_offset: n,
+            }
+        });
+        let product_volume_m3: f64 = zone_weights(&mesh, f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY).1;
         let symbolic = SymbolicFactorization::new(&pattern, solver_kind)
             .map_err(|source| TwinError::Solver { clock_s: 0.0, source })?;
 
@@ -327,7 +507,11 @@ impl Model {
             .collect();
 
         Ok(Model {
-            product_material: scene.product.material.material(scene.product.water_volume_fraction),
+            product_initial_mass_kg: product_volume_m3 * product_material.density_kg_m3(initial_water_kg_m3),
+            product_material,
+            initial_water_kg_m3,
+            unknowns,
+            moisture,
             pan_material,
             element_positions,
             face_positions,
@@ -353,9 +537,29 @@ impl Model {
         })
     }
 
-    /// Number of temperature unknowns.
+    /// Number of unknowns: temperatures, then water concentrations when moisture is modelled.
     pub fn unknowns(&self) -> usize {
-        self.mesh.node_count()
+        self.unknowns
+    }
+
+    /// Dry solid mass of the product (kg).
+    fn product_dry_mass_kg(&self) -> f64 {
+        self.product_initial_mass_kg * self.product_material.dry_density_kg_m3()
+            / self.product_material.density_kg_m3(self.initial_water_kg_m3)
+    }
+
+    /// Initial mass of the product (kg).
+    pub fn product_initial_mass_kg(&self) -> f64 {
+        self.product_initial_mass_kg
+    }
+
+    /// Water concentration (kg/m³) at a product node, from the unknowns or the fixed initial value.
+    #[inline]
+    fn water_at(&self, u: &[f64], node: usize) -> f64 {
+        match &self.moisture {
+            Some(m) => u[m.water_dof_offset + node - self.mesh.product_nodes.start],
+            None => self.initial_water_kg_m3,
+        }
     }
 
     fn material(&self, e: usize) -> &Material {
@@ -412,14 +616,13 @@ pub struct TwinState {
     pub clock_s: f64,
     /// Clock time at which the product was placed (s).
     pub placed_at_s: Option<f64>,
-    /// Nodal temperatures (K).
-    pub temperature_k: Vec<f64>,
-    /// Nodal water concentrations c_w = φ_w ρ̄_w (kg/m³); constant in the heat-only model.
-    pub water_kg_m3: Vec<f64>,
+    /// The unknowns: nodal temperatures (K) of every node, then, with the moisture model, the
+    /// water concentration c_w (kg/m³) of every product node.
+    pub unknowns: Vec<f64>,
     /// Objective pan temperature of the control law (K).
     pub target_k: f64,
-    previous_temperature_k: Vec<f64>,
-    /// M(T^n) and M(T^{n−1}).
+    previous_unknowns: Vec<f64>,
+    /// M(u^n) and M(u^{n−1}): enthalpy moments, then water moments.
     moment: Vec<f64>,
     previous_moment: Vec<f64>,
     /// F(T^n), for Crank–Nicolson.
@@ -444,6 +647,7 @@ struct Workspace {
     history: Vec<f64>,
     candidate: Vec<f64>,
     element: ElementHeat,
+    coupled: ElementCoupled,
     /// The sensor column u of the Jacobian (J = A + u e_sᵀ) and A⁻¹u, for Cholesky.
     power_column: Vec<f64>,
     power_column_active: bool,
@@ -462,6 +666,7 @@ impl Workspace {
             history: vec![0.0; n],
             candidate: vec![0.0; n],
             element: ElementHeat::default(),
+            coupled: ElementCoupled::default(),
             power_column: vec![0.0; n],
             power_column_active: false,
             power_column_solution: vec![0.0; n],
@@ -488,24 +693,24 @@ impl Twin {
     pub fn from_model(model: Arc<Model>) -> Twin {
         let n = model.unknowns();
         let scene = &model.scene;
-        let mut temperature_k = vec![scene.product_initial_temperature_k(); n];
+        let mut unknowns = vec![scene.product_initial_temperature_k(); n];
         if let PanConfig::Simulated {
             initial_temperature_c, ..
         } = scene.pan
         {
-            for t in &mut temperature_k[model.mesh.pan_nodes.clone()] {
+            for t in &mut unknowns[model.mesh.pan_nodes.clone()] {
                 *t = initial_temperature_c + ZERO_CELSIUS_K;
             }
         }
-        let water_kg_m3 = vec![scene.product.water_volume_fraction * crate::material::water::DENSITY_KG_M3; n];
+        unknowns.truncate(model.mesh.node_count());
+        unknowns.resize(n, model.initial_water_kg_m3);
         let target_k = model.hob.as_ref().map_or(f64::NAN, |h| h.control.target_k);
         let work = Workspace::new(&model);
         let state = TwinState {
             clock_s: 0.0,
             placed_at_s: None,
-            previous_temperature_k: temperature_k.clone(),
-            temperature_k,
-            water_kg_m3,
+            previous_unknowns: unknowns.clone(),
+            unknowns,
             target_k,
             moment: vec![0.0; n],
             previous_moment: vec![0.0; n],
@@ -528,6 +733,7 @@ impl Twin {
         let (pan_j, product_j) = stored_enthalpy(&twin.model, &s.moment);
         s.ledger.pan_initial_j = pan_j;
         s.ledger.product_initial_j = product_j;
+        s.ledger.water_initial_kg = water_mass(&twin.model, &s.moment);
         twin
     }
     /// An independent twin with a copy of this one's state (e.g. for forecasting).
@@ -624,9 +830,24 @@ impl Twin {
             }
             let pieces = (remaining / target - 1e-9).ceil().max(1.0);
             let h = remaining / pieces;
-            self.substep(h, inputs)?;
-            remaining -= h;
-            self.state.next_step_s = (h * time.step_growth).min(time.max_step_s);
+            match self.substep(h, inputs) {
+                Ok(()) => {
+                    remaining -= h;
+                    self.state.next_step_s = (h * time.step_growth).min(time.max_step_s);
+                }
+                // A step Newton cannot converge is retried 4× shorter, down to a floor.
+                Err(TwinError::NotConverged { .. }) if h > MIN_RETRY_STEP_S => {
+                    self.state.stats.retried_steps += 1;
+                    self.state.next_step_s = h / 4.0;
+                    self.state.last_step_s = self.state.last_step_s.min(h / 4.0).max(MIN_RETRY_STEP_S);
+                    tracing::debug!(
+                        clock_s = self.state.clock_s,
+                        step_s = h,
+                        "Newton failed; retrying a shorter step"
+                    );
+                }
+                Err(e) => return Err(e),
+            }
         }
         Ok(self.outputs())
     }
@@ -643,10 +864,18 @@ impl Twin {
         }
         // Predictor: linear extrapolation once a previous step exists.
         let extrapolate = if s.steps_since_restart >= 1 { ratio } else { 0.0 };
-        for i in 0..s.temperature_k.len() {
-            self.work.candidate[i] =
-                s.temperature_k[i] + extrapolate * (s.temperature_k[i] - s.previous_temperature_k[i]);
+        for i in 0..s.unknowns.len() {
+            self.work.candidate[i] = s.unknowns[i] + extrapolate * (s.unknowns[i] - s.previous_unknowns[i]);
         }
+        let nodes = model.mesh.node_count();
+        for c in &mut self.work.candidate[nodes..] {
+            *c = c.max(0.0); // extrapolated water must not start negative
+        }
+        // Convergence: |ΔT| ≤ tol_T on temperatures and |Δc| ≤ tol_c on water, as one scaled norm.
+        let water_scale = model
+            .moisture
+            .as_ref()
+            .map_or(1.0, |m| time.newton_tolerance_k / m.tolerance_kg_m3);
 
         let mut temps = std::mem::take(&mut self.work.candidate);
         let mut last_update = f64::INFINITY;
@@ -690,10 +919,11 @@ impl Twin {
                 }
             }
             last_update = 0.0;
-            for (t, d) in temps.iter_mut().zip(&self.work.residual) {
+            for (k, (t, d)) in temps.iter_mut().zip(&self.work.residual).enumerate() {
                 *t += d;
+                let scaled = if k < nodes { d.abs() } else { water_scale * d.abs() };
                 last_update = if d.is_finite() {
-                    last_update.max(d.abs())
+                    last_update.max(scaled)
                 } else {
                     f64::NAN
                 };
@@ -713,8 +943,8 @@ impl Twin {
         };
 
         // Accept the step.
-        std::mem::swap(&mut s.previous_temperature_k, &mut s.temperature_k);
-        s.temperature_k.copy_from_slice(&temps);
+        std::mem::swap(&mut s.previous_unknowns, &mut s.unknowns);
+        s.unknowns.copy_from_slice(&temps);
         self.work.candidate = temps;
         std::mem::swap(&mut s.previous_moment, &mut s.moment);
         s.moment.copy_from_slice(&self.work.moment);
@@ -737,7 +967,7 @@ impl Twin {
 
     fn pan_sensor_k(&self) -> f64 {
         match (self.model.mesh.pan_sensor_node, self.model.prescribed_pan_k) {
-            (Some(node), _) => self.state.temperature_k[node],
+            (Some(node), _) => self.state.unknowns[node],
             (None, Some(t)) => t,
             (None, None) => f64::NAN,
         }
@@ -751,7 +981,7 @@ impl Twin {
             a2: 0.0,
             theta: 1.0,
         };
-        let temps = std::mem::take(&mut self.state.temperature_k);
+        let temps = std::mem::take(&mut self.state.unknowns);
         let result = assemble(
             &self.model,
             &self.state,
@@ -761,7 +991,7 @@ impl Twin {
             &Inputs::default(),
             &mut self.work,
         );
-        self.state.temperature_k = temps;
+        self.state.unknowns = temps;
         self.state.rates = result?;
         self.state.moment.copy_from_slice(&self.work.moment);
         self.state.flux.copy_from_slice(&self.work.flux);
@@ -777,13 +1007,13 @@ impl Twin {
     /// The current outputs.
     pub fn outputs(&self) -> Outputs {
         let s = &self.state;
-        let t = &s.temperature_k;
+        let t = &s.unknowns;
         let c = |k: f64| k - ZERO_CELSIUS_K;
         let top: f64 = self.model.top_weights.iter().map(|&(n, w)| w * t[n]).sum();
         let (_, product_j) = stored_enthalpy(&self.model, &s.moment);
         let has_hob = self.model.hob.is_some();
         let since = s.placed_at_s;
-        Outputs {
+        let mut out = Outputs {
             time_s: s.clock_s - since.unwrap_or(s.clock_s),
             clock_s: s.clock_s,
             placed: since.is_some(),
@@ -803,21 +1033,55 @@ impl Twin {
                 0.0
             },
             energy_residual_fraction: self.energy_balance().residual_fraction,
+            weight_loss_pct: f64::NAN,
+            evap_loss_pct: f64::NAN,
+            drip_loss_pct: f64::NAN,
+            moisture_lower_pct: f64::NAN,
+            moisture_center_pct: f64::NAN,
+            moisture_upper_pct: f64::NAN,
+            water_residual_fraction: f64::NAN,
+        };
+        if let Some(m) = &self.model.moisture {
+            let mass = self.model.product_initial_mass_kg;
+            let (l, p) = (&s.ledger, &s.ledger_at_placement);
+            let evaporated = l.evaporated_kg() - p.evaporated_kg();
+            let dripped = l.drip_kg - p.drip_kg;
+            out.evap_loss_pct = 100.0 * evaporated / mass;
+            out.drip_loss_pct = 100.0 * dripped / mass;
+            out.weight_loss_pct = out.evap_loss_pct + out.drip_loss_pct;
+            let dry = self.model.product_material.dry_density_kg_m3();
+            let wet_basis = |zone: &(Vec<(usize, f64)>, f64)| {
+                let water: f64 = zone.0.iter().map(|&(node, w)| w * self.model.water_at(t, node)).sum();
+                100.0 * water / (water + dry * zone.1)
+            };
+            out.moisture_lower_pct = wet_basis(&m.zones[0]);
+            out.moisture_center_pct = wet_basis(&m.zones[1]);
+            out.moisture_upper_pct = wet_basis(&m.zones[2]);
+            out.water_residual_fraction = self.water_balance().residual_fraction;
         }
+        out
+    }
+
+    /// The water balance since switch-on.
+    pub fn water_balance(&self) -> WaterBalance {
+        self.state
+            .ledger
+            .water_balance(water_mass(&self.model, &self.state.moment))
     }
 
     /// Overwrites the nodal temperatures (K), e.g. to start from a measured field; the time
     /// history restarts.
     pub fn set_temperatures(&mut self, temperature_k: &[f64]) -> Result<(), TwinError> {
-        if temperature_k.len() != self.model.unknowns() || temperature_k.iter().any(|t| !t.is_finite() || *t <= 0.0) {
+        let nodes = self.model.mesh.node_count();
+        if temperature_k.len() != nodes || temperature_k.iter().any(|t| !t.is_finite() || *t <= 0.0) {
             return Err(TwinError::InvalidInput(format!(
                 "expected {} finite positive temperatures (K), got {}",
-                self.model.unknowns(),
+                nodes,
                 temperature_k.len()
             )));
         }
-        self.state.temperature_k.copy_from_slice(temperature_k);
-        self.state.previous_temperature_k.copy_from_slice(temperature_k);
+        self.state.unknowns[..nodes].copy_from_slice(temperature_k);
+        self.state.previous_unknowns[..nodes].copy_from_slice(temperature_k);
         self.evaluate_current()?;
         let s = &mut self.state;
         s.previous_moment.copy_from_slice(&s.moment);
@@ -832,6 +1096,14 @@ impl Twin {
         s.ledger_at_placement = s.ledger;
         s.product_enthalpy_at_placement_j = product_j;
         Ok(())
+    }
+}
+
+/// Water in the product (kg): Σ of the water moments, or the initial content when it is fixed.
+fn water_mass(model: &Model, moment: &[f64]) -> f64 {
+    match &model.moisture {
+        Some(m) => moment[m.water_dof_offset..].iter().sum(),
+        None => model.product_initial_mass_kg - model.product_dry_mass_kg(),
     }
 }
 
@@ -863,9 +1135,45 @@ fn assemble(
     let exact = work.solver.kind() == LinearSolverKind::Lu;
     work.power_column_active = false;
 
+    let degenerate = |e: usize, d: crate::element::DegenerateElement| TwinError::DegenerateElement {
+        element: e,
+        body: mesh.element_body[e],
+        det_jacobian: d.det_jacobian,
+    };
     for (e, el) in mesh.elements.iter().enumerate() {
         let t_e = el.map(|n| temps[n]);
-        let w_e = el.map(|n| state.water_kg_m3[n]);
+        let w_e = el.map(|n| model.water_at(temps, n));
+        if let Some(positions) = model.moisture.as_ref().and_then(|m| m.element_positions[e].as_ref()) {
+            let m = model.moisture.as_ref().expect("positions imply moisture");
+            let velocity = [[0.0; 2]; 9]; // rigid product until the shrinkage model lands
+            let coords = mesh.element_coords(e);
+            element_heat_water(
+                &coords,
+                &t_e,
+                &w_e,
+                &velocity,
+                model.material(e),
+                &m.law,
+                ch,
+                theta,
+                &mut work.coupled,
+            )
+            .map_err(|d| degenerate(e, d))?;
+            let ec = &work.coupled;
+            let dofs: [usize; 18] = std::array::from_fn(|k| {
+                if k < 9 {
+                    el[k]
+                } else {
+                    m.water_dof_offset + el[k - 9] - mesh.product_nodes.start
+                }
+            });
+            scatter_vector(&mut work.moment, &dofs, &ec.moment.into());
+            scatter_vector(&mut work.flux, &dofs, &ec.flux.into());
+            scatter_matrix(&mut work.values, positions, |i, j| ec.jacobian[(i, j)]);
+            rates.boiling_kg_s += ec.boiled_kg_s;
+            rates.evaporation_w += ec.boiling_w;
+            continue;
+        }
         element_heat(
             &mesh.element_coords(e),
             &t_e,
@@ -876,11 +1184,7 @@ fn assemble(
             exact,
             &mut work.element,
         )
-        .map_err(|d| TwinError::DegenerateElement {
-            element: e,
-            body: mesh.element_body[e],
-            det_jacobian: d.det_jacobian,
-        })?;
+        .map_err(|d| degenerate(e, d))?;
         let eh = &work.element;
         scatter_vector(&mut work.moment, el, &eh.enthalpy_moment.into());
         scatter_vector(&mut work.flux, el, &eh.conduction.into());
@@ -909,6 +1213,34 @@ fn assemble(
             rates.product_air_loss_w += terms.total_w;
         } else {
             rates.pan_air_loss_w += terms.total_w;
+        }
+        // Water leaving the free faces: vapour (h_m, Table 1) from top and side, drip from the side.
+        if let Some((m, Some((dofs, positions)))) = model.moisture.as_ref().map(|m| (m, m.face_positions[f].as_ref())) {
+            let coords = mesh.edge_coords(&face.nodes);
+            let w_f = face.nodes.map(|n| model.water_at(temps, n));
+            if m.free_face_mass_transfer_m_s > 0.0 {
+                let (hm, rho_air) = (m.free_face_mass_transfer_m_s, m.air_vapour_density_kg_m3);
+                let terms = water_outflow_face(&coords, &t_f, &w_f, m.law.latent_heat_j_kg, true, |t, c| {
+                    let (rho_v, drho_v) = saturated_vapour_density(t);
+                    let (a, da) = m.law.availability(c);
+                    let (r, dr) = smooth_ramp(rho_v * a - rho_air, 1e-4);
+                    (hm * r, hm * dr * drho_v * a, hm * dr * rho_v * da)
+                });
+                scatter_water_face(work, dofs, positions, &terms, theta);
+                rates.free_face_evaporation_kg_s += terms.mass_kg_s;
+                rates.evaporation_w += terms.energy_w;
+            }
+            if face.kind == FaceKind::ProductSide && m.drip_coefficient_m_s > 0.0 {
+                let kd = m.drip_coefficient_m_s;
+                let terms = water_outflow_face(&coords, &t_f, &w_f, m.law.latent_heat_j_kg, false, |t, c| {
+                    let (ceq, dceq, _) = m.law.equilibrium(t);
+                    let (r, dr) = smooth_ramp(c - ceq, DRIP_SMOOTHING_KG_M3);
+                    (kd * r, -kd * dr * dceq, kd * dr)
+                });
+                scatter_water_face(work, dofs, positions, &terms, theta);
+                rates.drip_kg_s += terms.mass_kg_s;
+                rates.drip_w += terms.energy_w;
+            }
         }
     }
 
@@ -946,7 +1278,21 @@ fn assemble(
                 }
             }
         }
-        if let (true, Some(law)) = (placed, &model.evaporation) {
+        if let (true, Some(law), Some(m)) = (placed, &model.evaporation, &model.moisture) {
+            // Eqs. 25–26 as a mass flux q_evap s(c)/L that takes (L + h_w) per kg with it.
+            let t_prod = contact.product.map(|n| temps[n]);
+            let w_prod = contact.product.map(|n| model.water_at(temps, n));
+            let latent = law.latent_heat_j_kg;
+            let terms = water_outflow_face(&coords, &t_prod, &w_prod, latent, true, |t, c| {
+                let (q, dq) = law.heat_flux(t);
+                let (a, da) = m.law.availability(c);
+                (q * a / latent, dq * a / latent, q * da / latent)
+            });
+            let (dofs, positions) = &m.contact_positions[c];
+            scatter_water_face(work, dofs, positions, &terms, theta);
+            rates.contact_evaporation_kg_s += terms.mass_kg_s;
+            rates.evaporation_w += terms.energy_w;
+        } else if let (true, Some(law)) = (placed, &model.evaporation) {
             let t_prod = contact.product.map(|n| temps[n]);
             let terms = evaporation_face(&coords, &t_prod, law);
             scatter_vector(&mut work.flux, &contact.product, &terms.residual);
@@ -987,4 +1333,16 @@ fn assemble(
         work.residual[i] = ch * work.moment[i] + theta * work.flux[i] + work.history[i];
     }
     Ok(rates)
+}
+
+/// Adds a water outflow face's terms at unknowns `dofs` = [T a, m, b, c a, m, b].
+fn scatter_water_face(
+    work: &mut Workspace,
+    dofs: &[usize; 6],
+    positions: &[[usize; 6]; 6],
+    terms: &crate::moisture::WaterFaceTerms,
+    theta: f64,
+) {
+    scatter_vector(&mut work.flux, dofs, &terms.residual);
+    scatter_matrix(&mut work.values, positions, |i, j| theta * terms.jacobian[i][j]);
 }

@@ -25,16 +25,17 @@ pub struct WaterHoldingCapacity {
 }
 
 impl WaterHoldingCapacity {
-    /// Minced beef (Sect. 5.1.1, fitted from 30 °C to 100 °C; below 30 °C the sigmoid is
-    /// extrapolated, which changes it by < 0.02 kg/kg).
+    /// Minced beef (Sect. 5.1.1, fitted from 30 °C to 100 °C). The sigmoid is extrapolated
+    /// smoothly on both sides (it is flat beyond the fit: 2.77 at 0 °C, 1.54 at 150 °C), so that
+    /// c_eq(T) has no kink at the boiling point, where the wet region sits.
     pub const MEAT: WaterHoldingCapacity = WaterHoldingCapacity {
         c: 1.537,
         a1: -1.276,
         a2: 0.009818,
         a3_per_c: 0.08349,
         t0_c: -0.2618,
-        fit_min_c: 0.0,
-        fit_max_c: 100.0,
+        fit_min_c: -273.15,
+        fit_max_c: 1000.0,
     };
 
     /// Gellan gel (Sect. 5.1.1, fitted from 30 °C to 80 °C). Read like the meat's, the curve

@@ -116,7 +116,8 @@ fn forked_twin_continues_identically() {
     let mut fork = twin.fork();
     let a = twin.step(60.0, &Inputs::default()).unwrap();
     let b = fork.step(60.0, &Inputs::default()).unwrap();
-    assert_eq!(a, b);
+    // Debug text compares NaN (fields not modelled) as equal too.
+    assert_eq!(format!("{a:?}"), format!("{b:?}"));
     let hotter = fork
         .step(
             60.0,
