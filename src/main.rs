@@ -9,7 +9,7 @@ use clap::{Parser, Subcommand};
 
 use hobtwin::bench::{markdown_table, refinement_study};
 use hobtwin::scene::{Integrator, Refinement, Scene};
-use hobtwin::simulate::{simulate, write_csv, Summary};
+use hobtwin::simulate::{simulate, write_csv, write_fields_csv, Summary};
 use hobtwin::solver::LinearSolverKind;
 
 #[derive(Parser)]
@@ -36,6 +36,9 @@ enum Command {
         /// Write the last row, cost figures, energy balance and the parsed scene as JSON.
         #[arg(long)]
         summary: Option<PathBuf>,
+        /// Write the final nodal fields (position, temperature, water) as CSV.
+        #[arg(long)]
+        fields: Option<PathBuf>,
         #[command(flatten)]
         overrides: Overrides,
     },
@@ -118,8 +121,9 @@ fn main() -> Result<()> {
             scene,
             csv,
             summary,
+            fields,
             overrides,
-        } => run_simulate(scene, csv, summary, overrides),
+        } => run_simulate(scene, csv, summary, fields, overrides),
         Command::Bench {
             scenes,
             factors,
@@ -136,6 +140,7 @@ fn run_simulate(
     scene_path: PathBuf,
     csv: Option<PathBuf>,
     summary: Option<PathBuf>,
+    fields: Option<PathBuf>,
     overrides: Overrides,
 ) -> Result<()> {
     let scene = overrides.apply(Scene::load(&scene_path)?)?;
@@ -152,6 +157,12 @@ fn run_simulate(
     if let Some(path) = &csv {
         let mut out = BufWriter::new(File::create(path).with_context(|| format!("creating {}", path.display()))?);
         write_csv(&sim.rows, &mut out)
+            .and_then(|_| out.flush())
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
+    if let Some(path) = &fields {
+        let mut out = BufWriter::new(File::create(path).with_context(|| format!("creating {}", path.display()))?);
+        write_fields_csv(&sim.final_fields, &mut out)
             .and_then(|_| out.flush())
             .with_context(|| format!("writing {}", path.display()))?;
     }

@@ -9,7 +9,7 @@
 use std::ops::Range;
 
 /// Which body an element or node belongs to.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 pub enum Body {
     Pan,
     Product,

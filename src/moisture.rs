@@ -155,6 +155,7 @@ pub fn element_heat_water(
     let (cap, th) = (capacity_coefficient, flux_coefficient);
     let d = law.diffusivity_m2_s;
     let latent = law.latent_heat_j_kg;
+    let mut lumped = [0.0; 9];
     for (xi, eta, w) in tensor_points(GAUSS_3) {
         let p = q9_point(coords, xi, eta)?;
         let dv = axisymmetric_measure(p.r, p.det_jacobian, w);
@@ -171,22 +172,19 @@ pub fn element_heat_water(
         let st = material.state(t, c);
         let (_, dceq, d2ceq) = law.equilibrium(t);
         let (hw, cw) = water_enthalpy(t);
-        let (m, m_t, m_c) = law.boiling_rate(t, c);
         // n_w = −D ∇c + D c_eq' ∇T + c v
         let n = [
             -d * gc[0] + d * dceq * gt[0] + c * v[0],
             -d * gc[1] + d * dceq * gt[1] + c * v[1],
         ];
-        out.boiled_kg_s += m * dv;
-        out.boiling_w += (latent + hw) * m * dv;
         for i in 0..9 {
             let (ni, gi) = (p.shape[i], p.gradient[i]);
             let gt_gi = gt[0] * gi[0] + gt[1] * gi[1];
             let n_gi = n[0] * gi[0] + n[1] * gi[1];
             out.moment[i] += st.enthalpy_j_m3 * ni * dv;
-            out.moment[9 + i] += c * ni * dv;
-            out.flux[i] += (st.conductivity_w_mk * gt_gi - hw * n_gi + (latent + hw) * m * ni) * dv;
-            out.flux[9 + i] += (-n_gi + m * ni) * dv;
+            lumped[i] += ni * dv;
+            out.flux[i] += (st.conductivity_w_mk * gt_gi - hw * n_gi) * dv;
+            out.flux[9 + i] += -n_gi * dv;
             for j in 0..9 {
                 let (nj, gj) = (p.shape[j], p.gradient[j]);
                 let gj_gi = gj[0] * gi[0] + gj[1] * gi[1];
@@ -199,14 +197,30 @@ pub fn element_heat_water(
                     + th * ((st.conductivity_w_mk * gj_gi + st.conductivity_slope_w_mk2 * nj * gt_gi
                         - cw * nj * n_gi
                         - hw * dn_dt)
-                        * dv
-                        + (cw * m + (latent + hw) * m_t) * ninj);
+                        * dv);
                 out.jacobian[(i, 9 + j)] += cap * st.enthalpy_per_water_j_kg * ninj
-                    + th * ((st.conductivity_water_slope * nj * gt_gi - hw * dn_dc) * dv + (latent + hw) * m_c * ninj);
-                out.jacobian[(9 + i, j)] += th * (-dn_dt * dv + m_t * ninj);
-                out.jacobian[(9 + i, 9 + j)] += cap * ninj + th * (-dn_dc * dv + m_c * ninj);
+                    + th * (st.conductivity_water_slope * nj * gt_gi - hw * dn_dc) * dv;
+                out.jacobian[(9 + i, j)] += -th * dn_dt * dv;
+                out.jacobian[(9 + i, 9 + j)] += -th * dn_dc * dv;
             }
         }
+    }
+    // Water storage and the boiling sink are lumped (row-sum weights ∫N_i dΩ, positive for Q9)
+    // and evaluated at the nodes, so that a sink vanishing with c_w cannot drive a node negative.
+    for i in 0..9 {
+        let (t, c, m_i) = (temps[i], water[i], lumped[i]);
+        out.moment[9 + i] = m_i * c;
+        out.jacobian[(9 + i, 9 + i)] += cap * m_i;
+        let (m, m_t, m_c) = law.boiling_rate(t, c);
+        let (hw, cw) = water_enthalpy(t);
+        out.flux[i] += (latent + hw) * m * m_i;
+        out.flux[9 + i] += m * m_i;
+        out.jacobian[(i, i)] += th * (cw * m + (latent + hw) * m_t) * m_i;
+        out.jacobian[(i, 9 + i)] += th * (latent + hw) * m_c * m_i;
+        out.jacobian[(9 + i, i)] += th * m_t * m_i;
+        out.jacobian[(9 + i, 9 + i)] += th * m_c * m_i;
+        out.boiled_kg_s += m * m_i;
+        out.boiling_w += (latent + hw) * m * m_i;
     }
     Ok(())
 }
@@ -235,31 +249,27 @@ pub fn water_outflow_face(
 ) -> WaterFaceTerms {
     let mut out = WaterFaceTerms::default();
     let l = if as_vapour { latent_heat_j_kg } else { 0.0 };
+    // Lumped: the flux is evaluated at each node with weight ∫N_a dA (see the element kernel).
+    let mut lumped = [0.0; 3];
     for (&s, &w) in GAUSS_3.points.iter().zip(GAUSS_3.weights) {
         let p = edge_point(coords, s);
         let da = axisymmetric_measure(p.r, p.length_jacobian, w);
-        let (mut t, mut c) = (0.0, 0.0);
         for a in 0..3 {
-            t += p.shape[a] * temps[a];
-            c += p.shape[a] * water[a];
+            lumped[a] += p.shape[a] * da;
         }
-        let (j, j_t, j_c) = flux(t, c);
-        let (hw, cw) = water_enthalpy(t);
-        let e = l + hw;
-        out.mass_kg_s += j * da;
-        out.energy_w += e * j * da;
-        for a in 0..3 {
-            let na = p.shape[a] * da;
-            out.residual[a] += e * j * na;
-            out.residual[3 + a] += j * na;
-            for b in 0..3 {
-                let nb = p.shape[b];
-                out.jacobian[a][b] += (e * j_t + cw * j) * na * nb;
-                out.jacobian[a][3 + b] += e * j_c * na * nb;
-                out.jacobian[3 + a][b] += j_t * na * nb;
-                out.jacobian[3 + a][3 + b] += j_c * na * nb;
-            }
-        }
+    }
+    for a in 0..3 {
+        let (j, j_t, j_c) = flux(temps[a], water[a]);
+        let (hw, cw) = water_enthalpy(temps[a]);
+        let (e, wa) = (l + hw, lumped[a]);
+        out.mass_kg_s += j * wa;
+        out.energy_w += e * j * wa;
+        out.residual[a] += e * j * wa;
+        out.residual[3 + a] += j * wa;
+        out.jacobian[a][a] += (e * j_t + cw * j) * wa;
+        out.jacobian[a][3 + a] += e * j_c * wa;
+        out.jacobian[3 + a][a] += j_t * wa;
+        out.jacobian[3 + a][3 + a] += j_c * wa;
     }
     out
 }

@@ -8,7 +8,7 @@ use serde::Serialize;
 
 use crate::energy::{EnergyBalance, WaterBalance};
 use crate::scene::Scene;
-use crate::twin::{Inputs, Twin, TwinError};
+use crate::twin::{Inputs, NodeSample, Twin, TwinError};
 
 /// The CSV columns, in order (Sect. 3.5–3.7 outputs; NaN where a field is not modelled yet).
 pub const CSV_COLUMNS: [&str; 15] = [
@@ -110,6 +110,9 @@ pub struct Simulation {
     pub energy_balance: EnergyBalance,
     /// Present when the scene models moisture.
     pub water_balance: Option<WaterBalance>,
+    /// The nodal fields at the end.
+    #[serde(skip)]
+    pub final_fields: Vec<NodeSample>,
 }
 
 /// Runs `scene` from switch-on to `duration_s` after placement. `progress` is called with the
@@ -145,7 +148,28 @@ pub fn simulate(scene: &Scene, mut progress: impl FnMut(f64)) -> Result<Simulati
         preheat_s,
         energy_balance: twin.energy_balance(),
         water_balance: twin.model().scene.moisture.is_some().then(|| twin.water_balance()),
+        final_fields: twin.snapshot(),
     })
+}
+
+/// Writes a field snapshot as CSV: `body, r_m, z_m, temperature_c, water_kg_m3`.
+pub fn write_fields_csv(fields: &[NodeSample], out: &mut impl Write) -> std::io::Result<()> {
+    writeln!(out, "body,r_m,z_m,temperature_c,water_kg_m3")?;
+    for f in fields {
+        let body = match f.body {
+            crate::mesh::Body::Pan => "pan",
+            crate::mesh::Body::Product => "product",
+        };
+        writeln!(
+            out,
+            "{body},{:.6e},{:.6e},{},{}",
+            f.r_m,
+            f.z_m,
+            format_number(f.temperature_c),
+            format_number(f.water_kg_m3)
+        )?;
+    }
+    Ok(())
 }
 
 /// Writes the rows as CSV with the header of [`CSV_COLUMNS`].

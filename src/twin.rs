@@ -108,6 +108,17 @@ pub struct Outputs {
     pub water_residual_fraction: f64,
 }
 
+/// One node of a field snapshot.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct NodeSample {
+    pub r_m: f64,
+    pub z_m: f64,
+    pub body: Body,
+    pub temperature_c: f64,
+    /// Water concentration c_w (kg/m³); NaN in the pan.
+    pub water_kg_m3: f64,
+}
+
 /// Counters of the numerical work done.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
 pub struct SolverStats {
@@ -1060,6 +1071,28 @@ impl Twin {
             out.water_residual_fraction = self.water_balance().residual_fraction;
         }
         out
+    }
+
+    /// The nodal fields now: position, temperature and (product nodes) water concentration.
+    pub fn snapshot(&self) -> Vec<NodeSample> {
+        let mesh = &self.model.mesh;
+        let u = &self.state.unknowns;
+        (0..mesh.node_count())
+            .map(|node| {
+                let product = mesh.product_nodes.contains(&node);
+                NodeSample {
+                    r_m: mesh.nodes[node][0],
+                    z_m: mesh.nodes[node][1],
+                    body: if product { Body::Product } else { Body::Pan },
+                    temperature_c: u[node] - ZERO_CELSIUS_K,
+                    water_kg_m3: if product {
+                        self.model.water_at(u, node)
+                    } else {
+                        f64::NAN
+                    },
+                }
+            })
+            .collect()
     }
 
     /// The water balance since switch-on.
