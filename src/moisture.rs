@@ -1,9 +1,10 @@
 //! Water in the product (Eqs. 13–15, 25–28, 30–31), coupled to the energy equation (Eq. 16).
 //!
 //! Unknowns per product node: T and the water concentration c_w (kg/m³). The water flux is
-//! $$ n_w = -D_w \nabla c_w + D_w\,\frac{\partial c_{eq}}{\partial T}\,\nabla T + c_w v_s = -D_w \nabla (c_w - c_{eq}(T)) + c_w v_s, $$
+//! $$ n_w = s_e\big(-D_w \nabla c_w + D_w\,\frac{\partial c_{eq}}{\partial T}\,\nabla T\big) + c_w v_s = -s_e D_w \nabla (c_w - c_{eq}(T)) + c_w v_s, $$
 //! with c_eq = WHC(T) ρ_dry (Eq. 31): water moves down the gradient of its excess over what the
 //! matrix holds, from the hot contact toward the cold interior (docs/model.md, "sign of D_wT").
+//! s_e is 1 in wet elements and vanishes in an element with a dried node (see the kernel).
 //! The solid velocity v_s is zero until the shrinkage model lands.
 //!
 //! Energy is written conservatively, ∂H/∂t + ∇·(h_w n_w) = ∇·(k∇T) − (L + h_w) ṁ, with
@@ -156,6 +157,14 @@ pub fn element_heat_water(
     let d = law.diffusivity_m2_s;
     let latent = law.latent_heat_j_kg;
     let mut lumped = [0.0; 9];
+    // Liquid moves only through a connected liquid phase: the transport terms carry the element
+    // availability s_e = Π_a s(c_a), which vanishes once any node of the element has dried, so
+    // neither diffusion nor thermodiffusion can empty a dry node below zero.
+    let avail: [(f64, f64); 9] = std::array::from_fn(|a| law.availability(water[a]));
+    let s_e: f64 = avail.iter().map(|a| a.0).product();
+    let ds_e: [f64; 9] = std::array::from_fn(|a| {
+        avail.iter().enumerate().map(|(b, s)| if b == a { s.1 } else { s.0 }).product()
+    });
     for (xi, eta, w) in tensor_points(GAUSS_3) {
         let p = q9_point(coords, xi, eta)?;
         let dv = axisymmetric_measure(p.r, p.det_jacobian, w);
@@ -172,15 +181,14 @@ pub fn element_heat_water(
         let st = material.state(t, c);
         let (_, dceq, d2ceq) = law.equilibrium(t);
         let (hw, cw) = water_enthalpy(t);
-        // n_w = −D ∇c + D c_eq' ∇T + c v
-        let n = [
-            -d * gc[0] + d * dceq * gt[0] + c * v[0],
-            -d * gc[1] + d * dceq * gt[1] + c * v[1],
-        ];
+        // n_w = s_e (−D ∇c + D c_eq' ∇T) + c v
+        let n0 = [-d * gc[0] + d * dceq * gt[0], -d * gc[1] + d * dceq * gt[1]];
+        let n = [s_e * n0[0] + c * v[0], s_e * n0[1] + c * v[1]];
         for i in 0..9 {
             let (ni, gi) = (p.shape[i], p.gradient[i]);
             let gt_gi = gt[0] * gi[0] + gt[1] * gi[1];
             let n_gi = n[0] * gi[0] + n[1] * gi[1];
+            let n0_gi = n0[0] * gi[0] + n0[1] * gi[1];
             out.moment[i] += st.enthalpy_j_m3 * ni * dv;
             lumped[i] += ni * dv;
             out.flux[i] += (st.conductivity_w_mk * gt_gi - hw * n_gi) * dv;
@@ -190,8 +198,8 @@ pub fn element_heat_water(
                 let gj_gi = gj[0] * gi[0] + gj[1] * gi[1];
                 let v_gi = v[0] * gi[0] + v[1] * gi[1];
                 // ∂(n·∇N_i)/∂T_j and ∂(n·∇N_i)/∂c_j.
-                let dn_dt = d * (d2ceq * nj * gt_gi + dceq * gj_gi);
-                let dn_dc = -d * gj_gi + nj * v_gi;
+                let dn_dt = s_e * d * (d2ceq * nj * gt_gi + dceq * gj_gi);
+                let dn_dc = -s_e * d * gj_gi + ds_e[j] * n0_gi + nj * v_gi;
                 let ninj = ni * nj * dv;
                 out.jacobian[(i, j)] += cap * st.heat_capacity_j_m3k * ninj
                     + th * ((st.conductivity_w_mk * gj_gi + st.conductivity_slope_w_mk2 * nj * gt_gi

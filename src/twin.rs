@@ -37,7 +37,7 @@ pub const Z2MM_PROBE_HEIGHT_M: f64 = 0.002;
 pub enum TwinError {
     #[error(
         "Newton did not converge at t = {clock_s:.3} s after switch-on (step {step_s:.4} s): largest update \
-         {update_k:.3e} K after {iterations} iterations (tolerance {tolerance_k:.1e} K)"
+         {update_k:.3e} K-equivalent after {iterations} iterations (tolerance {tolerance_k:.1e} K), at {location}"
     )]
     NotConverged {
         clock_s: f64,
@@ -45,6 +45,8 @@ pub enum TwinError {
         iterations: usize,
         update_k: f64,
         tolerance_k: f64,
+        /// The unknown with the largest update, e.g. "water of the product at r = 0.00 mm, z = 0.43 mm".
+        location: String,
     },
     #[error("element {element} ({body:?}) is degenerate or inverted: det J = {det_jacobian:.3e}")]
     DegenerateElement {
@@ -553,6 +555,23 @@ impl Model {
         self.unknowns
     }
 
+    /// Which field and where an unknown is, for error messages.
+    pub fn describe_unknown(&self, k: usize) -> String {
+        let nodes = self.mesh.node_count();
+        let (field, node) = if k < nodes {
+            ("temperature", k)
+        } else {
+            ("water", k - nodes + self.mesh.product_nodes.start)
+        };
+        let body = if self.mesh.product_nodes.contains(&node) {
+            "product"
+        } else {
+            "pan"
+        };
+        let [r, z] = self.mesh.nodes[node];
+        format!("{field} of the {body} at r = {:.2} mm, z = {:.2} mm", r * 1e3, z * 1e3)
+    }
+
     /// Dry solid mass of the product (kg).
     fn product_dry_mass_kg(&self) -> f64 {
         self.product_initial_mass_kg * self.product_material.dry_density_kg_m3()
@@ -850,7 +869,6 @@ impl Twin {
                 Err(TwinError::NotConverged { .. }) if h > MIN_RETRY_STEP_S => {
                     self.state.stats.retried_steps += 1;
                     self.state.next_step_s = h / 4.0;
-                    self.state.last_step_s = self.state.last_step_s.min(h / 4.0).max(MIN_RETRY_STEP_S);
                     tracing::debug!(
                         clock_s = self.state.clock_s,
                         step_s = h,
@@ -879,9 +897,6 @@ impl Twin {
             self.work.candidate[i] = s.unknowns[i] + extrapolate * (s.unknowns[i] - s.previous_unknowns[i]);
         }
         let nodes = model.mesh.node_count();
-        for c in &mut self.work.candidate[nodes..] {
-            *c = c.max(0.0); // extrapolated water must not start negative
-        }
         // Convergence: |ΔT| ≤ tol_T on temperatures and |Δc| ≤ tol_c on water, as one scaled norm.
         let water_scale = model
             .moisture
@@ -890,6 +905,7 @@ impl Twin {
 
         let mut temps = std::mem::take(&mut self.work.candidate);
         let mut last_update = f64::INFINITY;
+        let mut worst = 0;
         let mut iterations = 0;
         let result = loop {
             let rates = match assemble(model, s, &temps, weights, h, inputs, &mut self.work) {
@@ -906,6 +922,7 @@ impl Twin {
                     iterations,
                     update_k: last_update,
                     tolerance_k: time.newton_tolerance_k,
+                    location: model.describe_unknown(worst),
                 });
             }
             if let Err(source) = self.work.solver.factorize(model.pattern.matrix(&self.work.values)) {
@@ -933,16 +950,18 @@ impl Twin {
             for (k, (t, d)) in temps.iter_mut().zip(&self.work.residual).enumerate() {
                 *t += d;
                 let scaled = if k < nodes { d.abs() } else { water_scale * d.abs() };
-                last_update = if d.is_finite() {
-                    last_update.max(scaled)
-                } else {
-                    f64::NAN
-                };
+                if !d.is_finite() {
+                    last_update = f64::NAN;
+                } else if scaled > last_update {
+                    last_update = scaled;
+                    worst = k;
+                }
             }
             if last_update.is_nan() {
                 last_update = f64::INFINITY;
             }
             iterations += 1;
+            tracing::trace!(clock_s = s.clock_s + h, step_s = h, iterations, update = last_update, worst, "Newton iteration");
         };
         s.stats.newton_iterations += iterations;
         let rates = match result {

@@ -39,7 +39,8 @@ impl WaterHoldingCapacity {
     };
 
     /// Gellan gel (Sect. 5.1.1, fitted from 30 °C to 80 °C). Read like the meat's, the curve
-    /// crosses zero at ≈ 83 °C, so it is held at its 80 °C value above the fit range.
+    /// crosses zero at ≈ 83 °C; above 80 °C it decays smoothly toward zero instead (see
+    /// [`Self::value_with_curvature`]).
     pub const GEL: WaterHoldingCapacity = WaterHoldingCapacity {
         c: -102.0,
         a1: -342.6,
@@ -58,16 +59,34 @@ impl WaterHoldingCapacity {
     }
 
     /// WHC, its slope (1/K) and curvature (1/K²) at `t_k`.
+    ///
+    /// Below the fit range the curve is held at its `fit_min_c` value. Above `fit_max_c` it
+    /// continues C¹ and never below zero: W(T) = W₀ + W₀′ τ (1 − e^{−(T−T_max)/τ}) with
+    /// τ = W₀/|W₀′|, which matches value and slope at T_max and tends to 0 (the gel above 80 °C).
     #[inline]
     pub fn value_with_curvature(&self, t_k: f64) -> (f64, f64, f64) {
-        let theta_raw = t_k - ZERO_CELSIUS_K;
-        let theta = theta_raw.clamp(self.fit_min_c, self.fit_max_c);
+        let theta = t_k - ZERO_CELSIUS_K;
+        if theta < self.fit_min_c {
+            return (self.sigmoid(self.fit_min_c).0, 0.0, 0.0);
+        }
+        if theta > self.fit_max_c {
+            let (w0, dw0, _) = self.sigmoid(self.fit_max_c);
+            let x = theta - self.fit_max_c;
+            if dw0 >= 0.0 || w0 <= 0.0 {
+                return (w0 + dw0 * x, dw0, 0.0);
+            }
+            let tau = w0 / -dw0;
+            let e = (-x / tau).exp();
+            return (w0 + dw0 * tau * (1.0 - e), dw0 * e, -dw0 / tau * e);
+        }
+        self.sigmoid(theta)
+    }
+
+    /// Eq. 30 with the exp(+a₃(T − T₀)) reading, at θ (°C).
+    fn sigmoid(&self, theta: f64) -> (f64, f64, f64) {
         let e = self.a2 * (self.a3_per_c * (theta - self.t0_c)).exp();
         let denom = 1.0 + e;
         let whc = self.c - self.a1 / denom;
-        if theta != theta_raw {
-            return (whc, 0.0, 0.0);
-        }
         let slope = self.a1 * self.a3_per_c * e / (denom * denom);
         let curvature = self.a1 * self.a3_per_c * self.a3_per_c * e * (1.0 - e) / (denom * denom * denom);
         (whc, slope, curvature)
@@ -112,7 +131,7 @@ mod tests {
     #[test]
     fn slope_matches_finite_differences_inside_the_fit() {
         for w in [WaterHoldingCapacity::MEAT, WaterHoldingCapacity::GEL] {
-            for celsius in [20.0, 45.0, 70.0] {
+            for celsius in [20.0, 45.0, 70.0, 85.0, 120.0] {
                 let t = celsius + ZERO_CELSIUS_K;
                 let h = 1e-5;
                 let fd = (w.value(t + h).0 - w.value(t - h).0) / (2.0 * h);
