@@ -108,18 +108,16 @@ pub fn saturated_vapour_density(t_k: f64) -> (f64, f64) {
     (rho, drho)
 }
 
-/// Element vectors and Jacobian of the coupled heat–water equations on a product element.
-/// Rows and columns 0..9 are energy/T, 9..18 water/c.
+/// Element vectors and Jacobian of the energy equation on a product element whose water is an
+/// unknown. Rows 0..9 are energy; columns 0..9 are T, 9..18 c_w. The water's own storage,
+/// transport and sinks are node-centred ([`WaterGrid`]), and so is the enthalpy the water holds.
 #[derive(Debug, Clone)]
 pub struct ElementCoupled {
-    /// [∫ H N_i; ∫ c N_i] (J; kg).
-    pub moment: SVector<f64, 18>,
-    /// [energy flux (W); water flux (kg/s)].
-    pub flux: SVector<f64, 18>,
-    pub jacobian: SMatrix<f64, 18, 18>,
-    /// ∫ ṁ dΩ (kg/s) and ∫ (L + h_w) ṁ dΩ (W).
-    pub boiled_kg_s: f64,
-    pub boiling_w: f64,
+    /// ∫ H_dry(T) N_i dΩ (J), the dry solid's enthalpy moments.
+    pub moment: SVector<f64, 9>,
+    /// ∫ k ∇T·∇N_i dΩ (W).
+    pub flux: SVector<f64, 9>,
+    pub jacobian: SMatrix<f64, 9, 18>,
 }
 
 impl Default for ElementCoupled {
@@ -128,22 +126,17 @@ impl Default for ElementCoupled {
             moment: SVector::zeros(),
             flux: SVector::zeros(),
             jacobian: SMatrix::zeros(),
-            boiled_kg_s: 0.0,
-            boiling_w: 0.0,
         }
     }
 }
 
-/// Evaluates the coupled element terms at nodal temperatures (K), water concentrations (kg/m³)
-/// and solid velocities (m/s); the Jacobian is `capacity_coefficient`·∂moment + `flux_coefficient`·∂flux.
-#[allow(clippy::too_many_arguments)] // distinct physical inputs of one kernel
-pub fn element_heat_water(
+/// Evaluates the FE energy terms (dry storage, conduction with k(T, c_w)) on a product element;
+/// the Jacobian is `capacity_coefficient`·∂moment + `flux_coefficient`·∂flux.
+pub fn element_heat_dry(
     coords: &[[f64; 2]; 9],
     temps: &[f64; 9],
     water: &[f64; 9],
-    velocity: &[[f64; 2]; 9],
     material: &Material,
-    law: &MoistureLaw,
     capacity_coefficient: f64,
     flux_coefficient: f64,
     out: &mut ElementCoupled,
@@ -151,86 +144,168 @@ pub fn element_heat_water(
     out.moment.fill(0.0);
     out.flux.fill(0.0);
     out.jacobian.fill(0.0);
-    out.boiled_kg_s = 0.0;
-    out.boiling_w = 0.0;
     let (cap, th) = (capacity_coefficient, flux_coefficient);
-    let d = law.diffusivity_m2_s;
-    let latent = law.latent_heat_j_kg;
-    let mut lumped = [0.0; 9];
-    // Liquid moves only through a connected liquid phase: the transport terms carry the element
-    // availability s_e = Π_a s(c_a), which vanishes once any node of the element has dried, so
-    // neither diffusion nor thermodiffusion can empty a dry node below zero.
-    let avail: [(f64, f64); 9] = std::array::from_fn(|a| law.availability(water[a]));
-    let s_e: f64 = avail.iter().map(|a| a.0).product();
-    let ds_e: [f64; 9] = std::array::from_fn(|a| {
-        avail.iter().enumerate().map(|(b, s)| if b == a { s.1 } else { s.0 }).product()
-    });
     for (xi, eta, w) in tensor_points(GAUSS_3) {
         let p = q9_point(coords, xi, eta)?;
         let dv = axisymmetric_measure(p.r, p.det_jacobian, w);
-        let (mut t, mut c, mut gt, mut gc, mut v) = (0.0, 0.0, [0.0; 2], [0.0; 2], [0.0; 2]);
+        let (mut t, mut c, mut gt) = (0.0, 0.0, [0.0; 2]);
         for a in 0..9 {
             t += p.shape[a] * temps[a];
             c += p.shape[a] * water[a];
-            for k in 0..2 {
-                gt[k] += p.gradient[a][k] * temps[a];
-                gc[k] += p.gradient[a][k] * water[a];
-                v[k] += p.shape[a] * velocity[a][k];
-            }
+            gt[0] += p.gradient[a][0] * temps[a];
+            gt[1] += p.gradient[a][1] * temps[a];
         }
         let st = material.state(t, c);
-        let (_, dceq, d2ceq) = law.equilibrium(t);
         let (hw, cw) = water_enthalpy(t);
-        // n_w = s_e (−D ∇c + D c_eq' ∇T) + c v
-        let n0 = [-d * gc[0] + d * dceq * gt[0], -d * gc[1] + d * dceq * gt[1]];
-        let n = [s_e * n0[0] + c * v[0], s_e * n0[1] + c * v[1]];
+        // The solid's share: H − c h_w.
+        let (h_dry, c_dry) = (st.enthalpy_j_m3 - c * hw, st.heat_capacity_j_m3k - c * cw);
         for i in 0..9 {
             let (ni, gi) = (p.shape[i], p.gradient[i]);
             let gt_gi = gt[0] * gi[0] + gt[1] * gi[1];
-            let n_gi = n[0] * gi[0] + n[1] * gi[1];
-            let n0_gi = n0[0] * gi[0] + n0[1] * gi[1];
-            out.moment[i] += st.enthalpy_j_m3 * ni * dv;
-            lumped[i] += ni * dv;
-            out.flux[i] += (st.conductivity_w_mk * gt_gi - hw * n_gi) * dv;
-            out.flux[9 + i] += -n_gi * dv;
+            out.moment[i] += h_dry * ni * dv;
+            out.flux[i] += st.conductivity_w_mk * gt_gi * dv;
             for j in 0..9 {
                 let (nj, gj) = (p.shape[j], p.gradient[j]);
                 let gj_gi = gj[0] * gi[0] + gj[1] * gi[1];
-                let v_gi = v[0] * gi[0] + v[1] * gi[1];
-                // ∂(n·∇N_i)/∂T_j and ∂(n·∇N_i)/∂c_j.
-                let dn_dt = s_e * d * (d2ceq * nj * gt_gi + dceq * gj_gi);
-                let dn_dc = -s_e * d * gj_gi + ds_e[j] * n0_gi + nj * v_gi;
-                let ninj = ni * nj * dv;
-                out.jacobian[(i, j)] += cap * st.heat_capacity_j_m3k * ninj
-                    + th * ((st.conductivity_w_mk * gj_gi + st.conductivity_slope_w_mk2 * nj * gt_gi
-                        - cw * nj * n_gi
-                        - hw * dn_dt)
-                        * dv);
-                out.jacobian[(i, 9 + j)] += cap * st.enthalpy_per_water_j_kg * ninj
-                    + th * (st.conductivity_water_slope * nj * gt_gi - hw * dn_dc) * dv;
-                out.jacobian[(9 + i, j)] += -th * dn_dt * dv;
-                out.jacobian[(9 + i, 9 + j)] += -th * dn_dc * dv;
+                out.jacobian[(i, j)] += cap * c_dry * ni * nj * dv
+                    + th * (st.conductivity_w_mk * gj_gi + st.conductivity_slope_w_mk2 * nj * gt_gi) * dv;
+                out.jacobian[(i, 9 + j)] += th * st.conductivity_water_slope * nj * gt_gi * dv;
             }
         }
     }
-    // Water storage and the boiling sink are lumped (row-sum weights ∫N_i dΩ, positive for Q9)
-    // and evaluated at the nodes, so that a sink vanishing with c_w cannot drive a node negative.
-    for i in 0..9 {
-        let (t, c, m_i) = (temps[i], water[i], lumped[i]);
-        out.moment[9 + i] = m_i * c;
-        out.jacobian[(9 + i, 9 + i)] += cap * m_i;
-        let (m, m_t, m_c) = law.boiling_rate(t, c);
-        let (hw, cw) = water_enthalpy(t);
-        out.flux[i] += (latent + hw) * m * m_i;
-        out.flux[9 + i] += m * m_i;
-        out.jacobian[(i, i)] += th * (cw * m + (latent + hw) * m_t) * m_i;
-        out.jacobian[(i, 9 + i)] += th * (latent + hw) * m_c * m_i;
-        out.jacobian[(9 + i, i)] += th * m_t * m_i;
-        out.jacobian[(9 + i, 9 + i)] += th * m_c * m_i;
-        out.boiled_kg_s += m * m_i;
-        out.boiling_w += (latent + hw) * m * m_i;
-    }
     Ok(())
+}
+
+/// Two neighbouring nodes of the water grid and the geometry of the face between them.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WaterLink {
+    /// Local product-node indices.
+    pub a: usize,
+    pub b: usize,
+    /// Face area / node distance (m): the two-point transmissibility.
+    pub transmissibility_m: f64,
+    /// Face area (m²), for the solid-velocity flux.
+    pub area_m2: f64,
+    /// Direction from a to b: 0 = +r, 1 = +z.
+    pub axis: usize,
+}
+
+/// Node-centred finite volumes for the water on the product's node lattice (corners and
+/// mid-nodes of the Q9 elements). Each node owns the rectangle reaching halfway to its
+/// neighbours, revolved about the axis; neighbours exchange two-point fluxes. The diffusion
+/// operator is then an M-matrix and water stays non-negative, which the Q9 operator does not
+/// guarantee at the steep drying front.
+#[derive(Debug, Clone)]
+pub struct WaterGrid {
+    /// Node lattice coordinates r_i and z_j (m).
+    pub r: Vec<f64>,
+    pub z: Vec<f64>,
+    /// Control volume of each product node (m³), in lattice order (z-major).
+    pub volume_m3: Vec<f64>,
+    pub links: Vec<WaterLink>,
+}
+
+/// The control-volume faces around each lattice coordinate: halfway to the neighbours.
+fn half_faces(x: &[f64]) -> Vec<(f64, f64)> {
+    (0..x.len())
+        .map(|i| {
+            let lo = if i == 0 { x[0] } else { 0.5 * (x[i - 1] + x[i]) };
+            let hi = if i + 1 == x.len() {
+                x[i]
+            } else {
+                0.5 * (x[i] + x[i + 1])
+            };
+            (lo, hi)
+        })
+        .collect()
+}
+
+impl WaterGrid {
+    /// The grid on lattice coordinates `r` (0 … R) and `z` (0 … H).
+    pub fn new(r: Vec<f64>, z: Vec<f64>) -> WaterGrid {
+        let (nr, nz) = (r.len(), z.len());
+        let (fr, fz) = (half_faces(&r), half_faces(&z));
+        let pi = std::f64::consts::PI;
+        let mut volume_m3 = Vec::with_capacity(nr * nz);
+        let mut links = Vec::new();
+        for j in 0..nz {
+            for i in 0..nr {
+                let (r0, r1) = fr[i];
+                let (z0, z1) = fz[j];
+                volume_m3.push(pi * (r1 * r1 - r0 * r0) * (z1 - z0));
+                let k = j * nr + i;
+                if i + 1 < nr {
+                    let area = 2.0 * pi * r1 * (z1 - z0);
+                    let transmissibility_m = area / (r[i + 1] - r[i]);
+                    links.push(WaterLink {
+                        a: k,
+                        b: k + 1,
+                        transmissibility_m,
+                        area_m2: area,
+                        axis: 0,
+                    });
+                }
+                if j + 1 < nz {
+                    let area = pi * (r1 * r1 - r0 * r0);
+                    let transmissibility_m = area / (z[j + 1] - z[j]);
+                    links.push(WaterLink {
+                        a: k,
+                        b: k + nr,
+                        transmissibility_m,
+                        area_m2: area,
+                        axis: 1,
+                    });
+                }
+            }
+        }
+        WaterGrid { r, z, volume_m3, links }
+    }
+
+    /// The part of each control volume inside r ≤ r_max, z_lo ≤ z ≤ z_hi (m³), in lattice order.
+    pub fn zone_volumes(&self, r_max: f64, z_lo: f64, z_hi: f64) -> Vec<(usize, f64)> {
+        let pi = std::f64::consts::PI;
+        let nr = self.r.len();
+        let (fr, fz) = (half_faces(&self.r), half_faces(&self.z));
+        let mut out = Vec::new();
+        for (j, &(z0, z1)) in fz.iter().enumerate() {
+            for (i, &(r0, r1)) in fr.iter().enumerate() {
+                let (r1c, z0c, z1c) = (r1.min(r_max), z0.max(z_lo), z1.min(z_hi));
+                if r1c > r0 && z1c > z0c {
+                    out.push((j * nr + i, pi * (r1c * r1c - r0 * r0) * (z1c - z0c)));
+                }
+            }
+        }
+        out
+    }
+}
+
+/// Two-point water flux from a to b (kg/s) and its derivatives by (c_a, c_b, T_a, T_b):
+/// q = D τ [(c_a − c_b) − s(c_a)s(c_b)(c_eq(T_a) − c_eq(T_b))] + A v (c_a + c_b)/2.
+/// The thermodiffusion part carries both nodes' availability, so it cannot empty a dry node.
+#[inline]
+pub fn link_flux(
+    law: &MoistureLaw,
+    link: &WaterLink,
+    (c_a, c_b): (f64, f64),
+    (t_a, t_b): (f64, f64),
+    face_velocity_m_s: f64,
+) -> (f64, [f64; 4]) {
+    let k = law.diffusivity_m2_s * link.transmissibility_m;
+    let (sa, dsa) = law.availability(c_a);
+    let (sb, dsb) = law.availability(c_b);
+    let (ea, dea, _) = law.equilibrium(t_a);
+    let (eb, deb, _) = law.equilibrium(t_b);
+    let g = sa * sb;
+    let de = ea - eb;
+    let adv = link.area_m2 * face_velocity_m_s;
+    let q = k * ((c_a - c_b) - g * de) + adv * 0.5 * (c_a + c_b);
+    let dq = [
+        k * (1.0 - dsa * sb * de) + 0.5 * adv,
+        k * (-1.0 - sa * dsb * de) + 0.5 * adv,
+        -k * g * dea,
+        k * g * deb,
+    ];
+    (q, dq)
 }
 
 /// A water flux leaving through a product face, with the energy it takes.
@@ -323,14 +398,12 @@ mod tests {
             dry_density_kg_m3: 270.0,
             conductivity_g: 0.2,
         };
-        let velocity: [[f64; 2]; 9] = std::array::from_fn(|a| [1e-7 * a as f64, -2e-7]);
-        element_heat_water(&coords(), temps, water, &velocity, &material, &law(), 2.0, 0.8, out).unwrap();
+        element_heat_dry(&coords(), temps, water, &material, 2.0, 0.8, out).unwrap();
     }
 
     #[test]
-    fn coupled_jacobian_matches_finite_differences() {
-        // Temperatures straddle the boiling point so the boiling sink is active.
-        let temps: [f64; 9] = std::array::from_fn(|a| 368.0 + 1.5 * a as f64);
+    fn dry_energy_jacobian_matches_finite_differences() {
+        let temps: [f64; 9] = std::array::from_fn(|a| 330.0 + 4.5 * a as f64);
         let water: [f64; 9] = std::array::from_fn(|a| 600.0 + 20.0 * a as f64);
         let mut base = ElementCoupled::default();
         eval(&temps, &water, &mut base);
@@ -349,39 +422,50 @@ mod tests {
             eval(&tp, &wp, &mut ep);
             eval(&tm, &wm, &mut em);
             let fd = (residual(&ep) - residual(&em)) / (2.0 * h);
-            for i in 0..18 {
-                let scale = base.jacobian.column(j).amax().max(fd.amax());
-                assert!(
-                    (fd[i] - base.jacobian[(i, j)]).abs() < 1e-5 * scale,
-                    "J[{i},{j}] = {} vs FD {}",
-                    base.jacobian[(i, j)],
-                    fd[i]
-                );
+            for i in 0..9 {
+                let scale = base.jacobian.column(j).amax().max(fd.amax()).max(1e-12);
+                assert!((fd[i] - base.jacobian[(i, j)]).abs() < 1e-5 * scale, "J[{i},{j}]");
             }
         }
     }
 
     #[test]
-    fn uniform_water_at_uniform_temperature_does_not_move() {
-        let mut e = ElementCoupled::default();
-        let material = Material::Meat {
-            dry_density_kg_m3: 270.0,
-            conductivity_g: 0.0,
+    fn link_flux_derivatives_match_finite_differences() {
+        let l = law();
+        let link = WaterLink {
+            a: 0,
+            b: 1,
+            transmissibility_m: 0.3,
+            area_m2: 1e-4,
+            axis: 1,
         };
-        element_heat_water(
-            &coords(),
-            &[330.0; 9],
-            &[700.0; 9],
-            &[[0.0; 2]; 9],
-            &material,
-            &law(),
-            1.0,
-            1.0,
-            &mut e,
-        )
-        .unwrap();
-        assert!(e.flux.amax() < 1e-12, "{}", e.flux.amax());
-        assert_eq!(e.boiled_kg_s, 0.0);
+        let x = [30.0, 700.0, 372.0, 340.0];
+        let f = |x: &[f64; 4]| link_flux(&l, &link, (x[0], x[1]), (x[2], x[3]), 1e-7).0;
+        let (_, dq) = link_flux(&l, &link, (x[0], x[1]), (x[2], x[3]), 1e-7);
+        for k in 0..4 {
+            let h = 1e-4;
+            let (mut p, mut m) = (x, x);
+            p[k] += h;
+            m[k] -= h;
+            let fd = (f(&p) - f(&m)) / (2.0 * h);
+            assert!(
+                (fd - dq[k]).abs() < 1e-6 * dq[k].abs().max(1e-15),
+                "dq[{k}] {} vs {fd}",
+                dq[k]
+            );
+        }
+    }
+
+    #[test]
+    fn water_grid_volumes_fill_the_cylinder() {
+        let r: Vec<f64> = (0..=8).map(|i| 0.05 * i as f64 / 8.0).collect();
+        let z: Vec<f64> = (0..=6).map(|j| 0.02 * (j as f64 / 6.0).powi(2)).collect();
+        let g = WaterGrid::new(r, z);
+        let total: f64 = g.volume_m3.iter().sum();
+        let exact = std::f64::consts::PI * 0.05f64.powi(2) * 0.02;
+        assert!((total - exact).abs() < 1e-15, "{total} vs {exact}");
+        let lower: f64 = g.zone_volumes(0.01, 0.0, 0.002).iter().map(|z| z.1).sum();
+        assert!((lower - std::f64::consts::PI * 0.01f64.powi(2) * 0.002).abs() < 1e-15);
     }
 
     #[test]

@@ -19,11 +19,11 @@ use crate::energy::{EnergyBalance, EnergyLedger, HeatRates, WaterBalance};
 use crate::evaporation::{evaporation_face, EvaporationLaw};
 use crate::heat::{element_heat, element_volume_weights, ElementHeat};
 use crate::hob::FryingSensorControl;
-use crate::material::{water, Material, ZERO_CELSIUS_K};
+use crate::material::{water, water_enthalpy, Material, ZERO_CELSIUS_K};
 use crate::mesh::{Body, FaceKind, Geometry, Mesh, PanGeometry};
 use crate::moisture::{
-    element_heat_water, saturated_vapour_density, smooth_ramp, water_outflow_face, BoilingLaw, ElementCoupled,
-    MoistureLaw,
+    element_heat_dry, link_flux, saturated_vapour_density, smooth_ramp, water_outflow_face, BoilingLaw, ElementCoupled,
+    MoistureLaw, WaterGrid,
 };
 use crate::quadrature::{tensor_points, GAUSS_3};
 use crate::scene::{Integrator, PanConfig, Scene};
@@ -227,7 +227,13 @@ struct MoistureModel {
     free_face_mass_transfer_m_s: f64,
     air_vapour_density_kg_m3: f64,
     tolerance_kg_m3: f64,
-    /// Lower, central and upper samples of the central 20 mm core: (node, ∫N dΩ) and volume.
+    /// Node-centred control volumes and links for the water.
+    grid: WaterGrid,
+    /// Per product node: positions of [[T,T],[T,c]],[[c,T],[c,c]] entries.
+    node_positions: Vec<[[usize; 2]; 2]>,
+    /// Per link: positions of the 4×4 block over [T_a, T_b, c_a, c_b].
+    link_positions: Vec<[[usize; 4]; 4]>,
+    /// Lower, central and upper samples of the central 20 mm core: (local node, volume) and volume.
     zones: [(Vec<(usize, f64)>, f64); 3],
     water_dof_offset: usize,
 }
@@ -388,7 +394,38 @@ impl Model {
                 ]
             };
             let height = scene.product.height_m;
-            let zone = |z_lo: f64, z_hi: f64| zone_weights(&mesh, MOISTURE_SAMPLE_RADIUS_M, z_lo, z_hi);
+            let lattice = |breaks: &[f64]| {
+                let mut x = Vec::with_capacity(2 * breaks.len() - 1);
+                for w in breaks.windows(2) {
+                    x.push(w[0]);
+                    x.push(0.5 * (w[0] + w[1]));
+                }
+                x.push(*breaks.last().expect("at least one element"));
+                x
+            };
+            let grid = WaterGrid::new(
+                lattice(&mesh.product_block.r_breaks),
+                lattice(&mesh.product_block.z_breaks),
+            );
+            let zone = |z_lo: f64, z_hi: f64| {
+                let cells = grid.zone_volumes(MOISTURE_SAMPLE_RADIUS_M, z_lo, z_hi);
+                let volume = cells.iter().map(|c| c.1).sum();
+                (cells, volume)
+            };
+            let node_positions = (0..grid.volume_m3.len())
+                .map(|k| {
+                    let dofs = [product_first + k, n + k];
+                    pattern.block_positions(&dofs, &dofs)
+                })
+                .collect();
+            let link_positions = grid
+                .links
+                .iter()
+                .map(|l| {
+                    let dofs = [product_first + l.a, product_first + l.b, n + l.a, n + l.b];
+                    pattern.block_positions(&dofs, &dofs)
+                })
+                .collect();
             let dry = product_material.dry_density_kg_m3();
             MoistureModel {
                 law: MoistureLaw {
@@ -443,6 +480,9 @@ impl Model {
                     zone(MOISTURE_LOWER_M, height - MOISTURE_UPPER_M),
                     zone(height - MOISTURE_UPPER_M, height),
                 ],
+                node_positions,
+                link_positions,
+                grid,
                 water_dof_offset: n,
             }
         });
@@ -961,7 +1001,14 @@ impl Twin {
                 last_update = f64::INFINITY;
             }
             iterations += 1;
-            tracing::trace!(clock_s = s.clock_s + h, step_s = h, iterations, update = last_update, worst, "Newton iteration");
+            tracing::trace!(
+                clock_s = s.clock_s + h,
+                step_s = h,
+                iterations,
+                update = last_update,
+                worst,
+                "Newton iteration"
+            );
         };
         s.stats.newton_iterations += iterations;
         let rates = match result {
@@ -1081,7 +1128,8 @@ impl Twin {
             out.weight_loss_pct = out.evap_loss_pct + out.drip_loss_pct;
             let dry = self.model.product_material.dry_density_kg_m3();
             let wet_basis = |zone: &(Vec<(usize, f64)>, f64)| {
-                let water: f64 = zone.0.iter().map(|&(node, w)| w * self.model.water_at(t, node)).sum();
+                let first = self.model.mesh.product_nodes.start;
+                let water: f64 = zone.0.iter().map(|&(k, v)| v * self.model.water_at(t, first + k)).sum();
                 100.0 * water / (water + dry * zone.1)
             };
             out.moisture_lower_pct = wet_basis(&m.zones[0]);
@@ -1196,34 +1244,17 @@ fn assemble(
         let t_e = el.map(|n| temps[n]);
         let w_e = el.map(|n| model.water_at(temps, n));
         if let Some(positions) = model.moisture.as_ref().and_then(|m| m.element_positions[e].as_ref()) {
-            let m = model.moisture.as_ref().expect("positions imply moisture");
-            let velocity = [[0.0; 2]; 9]; // rigid product until the shrinkage model lands
             let coords = mesh.element_coords(e);
-            element_heat_water(
-                &coords,
-                &t_e,
-                &w_e,
-                &velocity,
-                model.material(e),
-                &m.law,
-                ch,
-                theta,
-                &mut work.coupled,
-            )
-            .map_err(|d| degenerate(e, d))?;
+            element_heat_dry(&coords, &t_e, &w_e, model.material(e), ch, theta, &mut work.coupled)
+                .map_err(|d| degenerate(e, d))?;
             let ec = &work.coupled;
-            let dofs: [usize; 18] = std::array::from_fn(|k| {
-                if k < 9 {
-                    el[k]
-                } else {
-                    m.water_dof_offset + el[k - 9] - mesh.product_nodes.start
+            scatter_vector(&mut work.moment, el, &ec.moment.into());
+            scatter_vector(&mut work.flux, el, &ec.flux.into());
+            for (i, row) in positions.iter().take(9).enumerate() {
+                for (j, &p) in row.iter().enumerate() {
+                    work.values[p] += ec.jacobian[(i, j)];
                 }
-            });
-            scatter_vector(&mut work.moment, &dofs, &ec.moment.into());
-            scatter_vector(&mut work.flux, &dofs, &ec.flux.into());
-            scatter_matrix(&mut work.values, positions, |i, j| ec.jacobian[(i, j)]);
-            rates.boiling_kg_s += ec.boiled_kg_s;
-            rates.evaporation_w += ec.boiling_w;
+            }
             continue;
         }
         element_heat(
@@ -1243,6 +1274,10 @@ fn assemble(
         scatter_matrix(&mut work.values, &model.element_positions[e], |i, j| {
             eh.jacobian[(i, j)]
         });
+    }
+
+    if let Some(m) = &model.moisture {
+        assemble_water(model, m, temps, ch, theta, work, &mut rates);
     }
 
     for (f, face) in mesh.faces.iter().enumerate() {
@@ -1385,6 +1420,65 @@ fn assemble(
         work.residual[i] = ch * work.moment[i] + theta * work.flux[i] + work.history[i];
     }
     Ok(rates)
+}
+
+/// The node-centred water terms: storage of water and of the enthalpy it holds, two-point
+/// transport with the enthalpy it carries, and boiling (see [`crate::moisture`]).
+fn assemble_water(
+    model: &Model,
+    m: &MoistureModel,
+    u: &[f64],
+    ch: f64,
+    theta: f64,
+    work: &mut Workspace,
+    rates: &mut HeatRates,
+) {
+    let first = model.mesh.product_nodes.start;
+    let latent = m.law.latent_heat_j_kg;
+    for (k, &volume) in m.grid.volume_m3.iter().enumerate() {
+        let (node, dof) = (first + k, m.water_dof_offset + k);
+        let (t, c) = (u[node], u[dof]);
+        let (hw, cw) = water_enthalpy(t);
+        let [[tt, tc], [ct, cc]] = m.node_positions[k];
+        work.moment[dof] += volume * c;
+        work.moment[node] += volume * c * hw;
+        work.values[cc] += ch * volume;
+        work.values[tt] += ch * volume * c * cw;
+        work.values[tc] += ch * volume * hw;
+        let (rate, rate_t, rate_c) = m.law.boiling_rate(t, c);
+        if rate != 0.0 || rate_t != 0.0 {
+            let e = latent + hw;
+            work.flux[dof] += volume * rate;
+            work.flux[node] += volume * e * rate;
+            work.values[ct] += theta * volume * rate_t;
+            work.values[cc] += theta * volume * rate_c;
+            work.values[tt] += theta * volume * (cw * rate + e * rate_t);
+            work.values[tc] += theta * volume * e * rate_c;
+            rates.boiling_kg_s += volume * rate;
+            rates.evaporation_w += volume * e * rate;
+        }
+    }
+    for (link, positions) in m.grid.links.iter().zip(&m.link_positions) {
+        let (na, nb) = (first + link.a, first + link.b);
+        let (da, db) = (m.water_dof_offset + link.a, m.water_dof_offset + link.b);
+        let (ta, tb) = (u[na], u[nb]);
+        // Rigid product: the solid velocity joins with the shrinkage model.
+        let (q, dq) = link_flux(&m.law, link, (u[da], u[db]), (ta, tb), 0.0);
+        let (hw, cw) = water_enthalpy(0.5 * (ta + tb));
+        work.flux[da] += q;
+        work.flux[db] -= q;
+        work.flux[na] += hw * q;
+        work.flux[nb] -= hw * q;
+        // Local order [T_a, T_b, c_a, c_b]; dq is by (c_a, c_b, T_a, T_b).
+        let dq_local = [dq[2], dq[3], dq[0], dq[1]];
+        for (col, &d) in dq_local.iter().enumerate() {
+            let de = hw * d + if col < 2 { 0.5 * cw * q } else { 0.0 };
+            work.values[positions[0][col]] += theta * de;
+            work.values[positions[1][col]] -= theta * de;
+            work.values[positions[2][col]] += theta * d;
+            work.values[positions[3][col]] -= theta * d;
+        }
+    }
 }
 
 /// Adds a water outflow face's terms at unknowns `dofs` = [T a, m, b, c a, m, b].
