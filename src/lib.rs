@@ -24,6 +24,7 @@ pub mod analytical;
 pub mod assembly;
 pub mod bench;
 pub mod boundary;
+pub mod calibrate;
 pub mod contact;
 pub mod convection;
 pub mod element;

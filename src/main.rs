@@ -25,6 +25,9 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Fit scene parameters to target outcomes (bounded Nelder–Mead) and report the fit and
+    /// the sensitivities of every target to every parameter.
+    Calibrate(CalibrateArgs),
     /// Simulate a scene offline: preheat, place the product, cook for the scene's duration.
     Simulate {
         /// Scene file (TOML), e.g. twin-config/burger-f2.toml.
@@ -68,6 +71,20 @@ enum Command {
         #[arg(long, value_delimiter = ',')]
         integrators: Vec<Integrator>,
     },
+}
+
+/// Arguments of `calibrate`.
+#[derive(clap::Args)]
+struct CalibrateArgs {
+    /// Calibration file (TOML): the scene, the parameters with their ranges, the targets.
+    #[arg(long)]
+    config: PathBuf,
+    /// Also write the report as Markdown to this file.
+    #[arg(long)]
+    markdown: Option<PathBuf>,
+    /// Override the file's largest number of simulations.
+    #[arg(long)]
+    max_evaluations: Option<usize>,
 }
 
 /// Numerical settings that override the scene's.
@@ -117,6 +134,7 @@ fn main() -> Result<()> {
         .with_writer(std::io::stderr)
         .init();
     match Cli::parse().command {
+        Command::Calibrate(args) => run_calibrate(args),
         Command::Simulate {
             scene,
             csv,
@@ -297,4 +315,29 @@ fn emit(text: &str) -> Result<()> {
         Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
         other => Ok(other?),
     }
+}
+
+fn run_calibrate(args: CalibrateArgs) -> Result<()> {
+    let (mut config, scene) = hobtwin::calibrate::CalibrationConfig::load(&args.config)?;
+    if let Some(n) = args.max_evaluations {
+        config.max_evaluations = n;
+    }
+    eprintln!(
+        "calibrating {} ({} parameters, {} targets, at most {} simulations)",
+        scene.name,
+        config.parameters.len(),
+        config.targets.len(),
+        config.max_evaluations
+    );
+    let result = hobtwin::calibrate::calibrate(&config, &scene, |line| eprintln!("{line}"));
+    let report = hobtwin::calibrate::report(&config, &result);
+    emit(&format!(
+        "#### Calibration of {} ({})\n\n{report}",
+        scene.name,
+        args.config.display()
+    ))?;
+    if let Some(path) = args.markdown {
+        std::fs::write(&path, report).with_context(|| format!("writing {}", path.display()))?;
+    }
+    Ok(())
 }
