@@ -21,6 +21,9 @@ pub struct Level {
     pub error_vs_finest_c: [f64; 3],
     /// Largest |Δ| over all rows against the next finer level (°C): core, z2mm, top.
     pub change_to_next_c: Option<[f64; 3]>,
+    /// Largest |Δ| over all rows against the finest level of the water outputs (percentage
+    /// points): weight loss, lower, central and upper moisture; NaN without the moisture model.
+    pub water_error_vs_finest_pct: [f64; 4],
     pub energy_residual_fraction: f64,
     pub rows: Vec<Row>,
 }
@@ -41,6 +44,27 @@ pub fn max_probe_difference(a: &[Row], b: &[Row]) -> [f64; 3] {
         out[0] = out[0].max((x.core_c - y.core_c).abs());
         out[1] = out[1].max((x.z2mm_c - y.z2mm_c).abs());
         out[2] = out[2].max((x.top_c - y.top_c).abs());
+    }
+    out
+}
+
+/// Largest absolute differences of weight loss and the three moisture zones (points).
+pub fn max_water_difference(a: &[Row], b: &[Row]) -> [f64; 4] {
+    let mut out = [0.0f64; 4];
+    for (x, y) in a.iter().zip(b) {
+        let pairs = [
+            (x.weight_loss_pct, y.weight_loss_pct),
+            (x.moisture_lower_pct, y.moisture_lower_pct),
+            (x.moisture_center_pct, y.moisture_center_pct),
+            (x.moisture_upper_pct, y.moisture_upper_pct),
+        ];
+        for (k, (p, q)) in pairs.iter().enumerate() {
+            out[k] = if p.is_nan() || q.is_nan() {
+                f64::NAN
+            } else {
+                out[k].max((p - q).abs())
+            };
+        }
     }
     out
 }
@@ -105,6 +129,7 @@ pub fn refinement_study(
             newton_iterations: sim.newton_iterations,
             wall_median_s: *wall,
             error_vs_finest_c: max_probe_difference(&sim.rows, &finest),
+            water_error_vs_finest_pct: max_water_difference(&sim.rows, &finest),
             change_to_next_c: runs
                 .get(k + 1)
                 .map(|next| max_probe_difference(&sim.rows, &next.1.rows)),
@@ -144,6 +169,20 @@ pub fn markdown_table(study: &Study) -> String {
             next,
             l.energy_residual_fraction
         ));
+    }
+    if study
+        .levels
+        .iter()
+        .any(|l| l.water_error_vs_finest_pct.iter().all(|e| e.is_finite()))
+    {
+        s.push_str("\n| level | weight loss err (pts) | lower moisture err (pts) | central (pts) | upper (pts) |\n|---|---|---|---|---|\n");
+        for l in &study.levels {
+            let w = l.water_error_vs_finest_pct;
+            s.push_str(&format!(
+                "| ×{} | {:.4} | {:.4} | {:.4} | {:.4} |\n",
+                l.factor, w[0], w[1], w[2], w[3]
+            ));
+        }
     }
     s
 }

@@ -8,14 +8,15 @@
 //! # Layout
 //! - FE building blocks: [`quadrature`], [`element`] (Q9 and its edge; the 2πr measure),
 //!   [`mesh`] (structured graded two-body mesh), [`assembly`] (sparsity once, scatter),
-//!   [`solver`] (sparse LU, symbolic factorisation once).
-//! - Physics: [`material`] (Eqs. 17–23), [`heat`] (Eq. 16), face integration [`boundary`], boundary
-//!   laws [`contact`] (Eq. 24),
-//!   [`evaporation`] (Eqs. 25–26), [`convection`] (Eq. 27), [`hob`] (Eq. 29), and [`energy`]
-//!   bookkeeping.
+//!   [`solver`] (sparse Cholesky and LU, symbolic factorisation once).
+//! - Physics: [`material`] (Eqs. 17–23), [`heat`] (Eq. 16), [`moisture`] (Eqs. 13–16, 25–28) with
+//!   [`whc`] (Eqs. 30–31); face integration [`boundary`] and the boundary laws [`contact`]
+//!   (Eq. 24), [`evaporation`] (Eqs. 25–26), [`convection`] (Eq. 27); the hob's control [`hob`]
+//!   (Eq. 29); [`energy`] and water bookkeeping.
 //! - The twin: [`scene`] (TOML scenes, validated once), [`twin`] (`Model`, `TwinState`,
 //!   `Twin::step`), [`simulate`] (offline runs, CSV), [`bench`] (refinement studies and timing),
-//!   [`analytical`] (closed-form reference solutions).
+//!   [`calibrate`] (fitting parameters to measured outcomes), [`analytical`] (closed-form
+//!   reference solutions).
 
 // FE kernels index shape functions, nodes and local matrices in lockstep; index loops say that best.
 #![allow(clippy::needless_range_loop)]

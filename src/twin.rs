@@ -128,7 +128,12 @@ pub struct SolverStats {
     pub newton_iterations: usize,
     /// Steps whose Newton iteration failed and were retried shorter.
     pub retried_steps: usize,
+    /// Steps redone with backward Euler because BDF2/Crank–Nicolson made water negative.
+    pub positivity_restarts: usize,
 }
+
+/// Water below this (kg/m³) after a multistep step triggers a backward-Euler redo.
+const POSITIVITY_TOLERANCE_KG_M3: f64 = 1e-9;
 
 /// Shortest step a failed step is retried with (s); below it the failure is reported.
 const MIN_RETRY_STEP_S: f64 = 1e-4;
@@ -650,6 +655,13 @@ struct StepWeights {
 }
 
 impl StepWeights {
+    const BACKWARD_EULER: StepWeights = StepWeights {
+        a0: 1.0,
+        a1: -1.0,
+        a2: 0.0,
+        theta: 1.0,
+    };
+
     fn choose(integrator: Integrator, steps_since_restart: usize, ratio: f64) -> StepWeights {
         const BACKWARD_EULER: StepWeights = StepWeights {
             a0: 1.0,
@@ -922,11 +934,26 @@ impl Twin {
     }
 
     fn substep(&mut self, h: f64, inputs: &Inputs) -> Result<(), TwinError> {
+        let s = &self.state;
+        let ratio = if s.last_step_s > 0.0 { h / s.last_step_s } else { 1.0 };
+        let weights = StepWeights::choose(self.model.scene.time.integrator, s.steps_since_restart, ratio);
+        if self.solve_step(h, inputs, weights, ratio)? {
+            return Ok(());
+        }
+        // BDF2 and Crank–Nicolson do not preserve positivity; where the water would go negative the
+        // step is redone with backward Euler, which does (M-matrix transport, sinks vanishing with c).
+        self.state.stats.positivity_restarts += 1;
+        let accepted = self.solve_step(h, inputs, StepWeights::BACKWARD_EULER, ratio)?;
+        debug_assert!(accepted);
+        Ok(())
+    }
+
+    /// Solves one step with the given weights; returns false (and leaves the state untouched) when
+    /// a multistep formula would make water negative.
+    fn solve_step(&mut self, h: f64, inputs: &Inputs, weights: StepWeights, ratio: f64) -> Result<bool, TwinError> {
         let model = &*self.model;
         let time = &model.scene.time;
         let s = &mut self.state;
-        let ratio = if s.last_step_s > 0.0 { h / s.last_step_s } else { 1.0 };
-        let weights = StepWeights::choose(time.integrator, s.steps_since_restart, ratio);
         for i in 0..s.moment.len() {
             self.work.history[i] =
                 (weights.a1 * s.moment[i] + weights.a2 * s.previous_moment[i]) / h + (1.0 - weights.theta) * s.flux[i];
@@ -1018,6 +1045,11 @@ impl Twin {
                 return Err(e);
             }
         };
+        let is_backward_euler = weights.a2 == 0.0 && weights.theta == 1.0;
+        if !is_backward_euler && temps[nodes..].iter().any(|&c| c < -POSITIVITY_TOLERANCE_KG_M3) {
+            self.work.candidate = temps;
+            return Ok(false);
+        }
 
         // Accept the step.
         std::mem::swap(&mut s.previous_unknowns, &mut s.unknowns);
@@ -1039,7 +1071,7 @@ impl Twin {
         s.last_step_s = h;
         s.steps_since_restart += 1;
         s.stats.steps += 1;
-        Ok(())
+        Ok(true)
     }
 
     fn pan_sensor_k(&self) -> f64 {

@@ -20,18 +20,24 @@ fn water_is_conserved_in_a_closed_product() {
     m.drip_coefficient_m_s = 0.0;
     m.free_face_mass_transfer_m_s = 0.0;
     m.boiling_point_c = 150.0; // keep the water liquid
+    m.diffusivity_m2_s = 2.104e-9; // Table 1's value, so that the water visibly moves
     let mut twin = Twin::new(scene).unwrap();
     twin.preheat_and_place().unwrap();
     let before = twin.water_balance();
-    let lower_before = twin.outputs().moisture_lower_pct;
-    let out = twin.step(600.0, &Inputs::default()).unwrap();
+    let c0: Vec<f64> = twin.snapshot().iter().map(|n| n.water_kg_m3).collect();
+    twin.step(600.0, &Inputs::default()).unwrap();
     let after = twin.water_balance();
     assert!(((after.remaining_kg - before.remaining_kg) / before.remaining_kg).abs() < 1e-10);
     assert_eq!(after.evaporated_kg + after.dripped_kg, 0.0);
-    assert!(
-        (out.moisture_lower_pct - lower_before).abs() > 0.1,
-        "heating must move water"
-    );
+    let moved = twin
+        .snapshot()
+        .iter()
+        .zip(&c0)
+        .filter(|(n, _)| n.water_kg_m3.is_finite())
+        .map(|(n, c)| (n.water_kg_m3 - c).abs())
+        .fold(0.0, f64::max);
+    println!("largest change of the water concentration: {moved} kg/m³");
+    assert!(moved > 10.0, "heating must move water (largest change {moved} kg/m³)");
 }
 
 /// Goal: in every product scene the water and energy balances close (≤ 0.1 % and ≤ 0.5 %), the
