@@ -261,6 +261,12 @@ impl WaterGrid {
         WaterGrid { r, z, volume_m3, links }
     }
 
+    /// The (r, z) bounds of control volume k.
+    pub fn cell_bounds(&self, k: usize) -> ((f64, f64), (f64, f64)) {
+        let nr = self.r.len();
+        (half_faces(&self.r)[k % nr], half_faces(&self.z)[k / nr])
+    }
+
     /// The part of each control volume inside r ≤ r_max, z_lo ≤ z ≤ z_hi (m³), in lattice order.
     pub fn zone_volumes(&self, r_max: f64, z_lo: f64, z_hi: f64) -> Vec<(usize, f64)> {
         let pi = std::f64::consts::PI;

@@ -215,8 +215,25 @@ const BOILING_SMOOTHING_K: f64 = 0.5;
 /// Width of the C¹ ramp of the drip law (kg/m³).
 const DRIP_SMOOTHING_KG_M3: f64 = 2.0;
 
-/// A product face's unknowns [T a, m, b, c a, m, b] and their block positions.
-type CoupledFace = ([usize; 6], [[usize; 6]; 6]);
+/// One FE energy row reached by a water control volume.
+#[derive(Debug, Clone, Copy)]
+struct CellRow {
+    row: usize,
+    weight: f64,
+    /// Positions of (row, T_k) and (row, c_k).
+    at_t: usize,
+    at_c: usize,
+}
+
+/// One FE energy row reached by a link's enthalpy flux.
+#[derive(Debug, Clone, Copy)]
+struct LinkRow {
+    row: usize,
+    weight_a: f64,
+    weight_b: f64,
+    /// Positions of (row, T_a), (row, T_b), (row, c_a), (row, c_b).
+    at: [usize; 4],
+}
 
 /// The water part of the model.
 #[derive(Debug)]
@@ -224,10 +241,6 @@ struct MoistureModel {
     law: MoistureLaw,
     /// Positions of the coupled 18×18 blocks of product elements.
     element_positions: Vec<Option<[[usize; 18]; 18]>>,
-    /// Unknowns [T a, m, b, c a, m, b] and block positions of product top and side faces.
-    face_positions: Vec<Option<CoupledFace>>,
-    /// The same for the product's contact faces.
-    contact_positions: Vec<CoupledFace>,
     drip_coefficient_m_s: f64,
     free_face_mass_transfer_m_s: f64,
     air_vapour_density_kg_m3: f64,
@@ -238,6 +251,13 @@ struct MoistureModel {
     node_positions: Vec<[[usize; 2]; 2]>,
     /// Per link: positions of the 4×4 block over [T_a, T_b, c_a, c_b].
     link_positions: Vec<[[usize; 4]; 4]>,
+    /// Per control volume k: the FE energy rows its water enthalpy is spread over, with the
+    /// weights ∫_cell N_i dΩ / V_k (Σ = 1), so that the water's heat capacity enters the energy
+    /// equation as consistently as the Q9 conduction (lumping it at node k is not: on Q9 mid and
+    /// corner nodes the rates come out 4/3 and 2/3 of the true ones).
+    cell_rows: Vec<Vec<CellRow>>,
+    /// Per link: the energy rows of both cells, weights in a and in b, positions of the four unknowns.
+    link_rows: Vec<Vec<LinkRow>>,
     /// Lower, central and upper samples of the central 20 mm core: (local node, volume) and volume.
     zones: [(Vec<(usize, f64)>, f64); 3],
     water_dof_offset: usize,
@@ -245,14 +265,14 @@ struct MoistureModel {
 
 /// Nodal weights w_i = ∫_zone N_i dΩ and the volume of the part of the (undeformed) product with
 /// r ≤ r_max and z_lo ≤ z ≤ z_hi, integrated exactly on each element's intersection with it.
-fn zone_weights(mesh: &Mesh, r_max: f64, z_lo: f64, z_hi: f64) -> (Vec<(usize, f64)>, f64) {
+fn zone_weights(mesh: &Mesh, r_min: f64, r_max: f64, z_lo: f64, z_hi: f64) -> (Vec<(usize, f64)>, f64) {
     let block = &mesh.product_block;
     let nr = block.r_breaks.len() - 1;
     let mut weights = std::collections::BTreeMap::new();
     let mut volume = 0.0;
     for (j, zs) in block.z_breaks.windows(2).enumerate() {
         for (i, rs) in block.r_breaks.windows(2).enumerate() {
-            let (r0, r1) = (rs[0], rs[1].min(r_max));
+            let (r0, r1) = (rs[0].max(r_min), rs[1].min(r_max));
             let (z0, z1) = (zs[0].max(z_lo), zs[1].min(z_hi));
             if r1 <= r0 || z1 <= z0 {
                 continue;
@@ -328,8 +348,46 @@ impl Model {
             }
         }
 
+        // The water's finite volumes and, for each, the FE energy rows its enthalpy is spread over.
+        let water_grid = scene.moisture.as_ref().map(|_| {
+            let lattice = |breaks: &[f64]| {
+                let mut x = Vec::with_capacity(2 * breaks.len() - 1);
+                for w in breaks.windows(2) {
+                    x.push(w[0]);
+                    x.push(0.5 * (w[0] + w[1]));
+                }
+                x.push(*breaks.last().expect("at least one element"));
+                x
+            };
+            WaterGrid::new(
+                lattice(&mesh.product_block.r_breaks),
+                lattice(&mesh.product_block.z_breaks),
+            )
+        });
+        let cell_weights: Vec<Vec<(usize, f64)>> = water_grid.as_ref().map_or(Vec::new(), |g| {
+            (0..g.volume_m3.len())
+                .map(|k| {
+                    let ((r0, r1), (z0, z1)) = g.cell_bounds(k);
+                    let (w, volume) = zone_weights(&mesh, r0, r1, z0, z1);
+                    w.into_iter().map(|(i, v)| (i, v / volume)).collect()
+                })
+                .collect()
+        });
+
         // Sparsity: element blocks, contact blocks, and the sensor column of the power law.
         let mut pairs: Vec<(usize, usize)> = Vec::new();
+        if let Some(g) = &water_grid {
+            // A link's enthalpy flux reaches the energy rows of both cells, from all four unknowns.
+            for l in &g.links {
+                let (a, b) = (product_first + l.a, product_first + l.b);
+                let cols = [a, b, water_dof(a), water_dof(b)];
+                for &(i, _) in cell_weights[l.a].iter().chain(&cell_weights[l.b]) {
+                    for &c in &cols {
+                        pairs.push((i, c));
+                    }
+                }
+            }
+        }
         for (e, el) in mesh.elements.iter().enumerate() {
             let coupled = scene.moisture.is_some() && mesh.element_body[e] == Body::Product;
             let dofs: Vec<usize> = if coupled {
@@ -388,30 +446,46 @@ impl Model {
             })
             .collect();
         let moisture = scene.moisture.as_ref().map(|m| {
-            let coupled = |nodes: &[usize; 3]| -> [usize; 6] {
-                [
-                    nodes[0],
-                    nodes[1],
-                    nodes[2],
-                    water_dof(nodes[0]),
-                    water_dof(nodes[1]),
-                    water_dof(nodes[2]),
-                ]
-            };
             let height = scene.product.height_m;
-            let lattice = |breaks: &[f64]| {
-                let mut x = Vec::with_capacity(2 * breaks.len() - 1);
-                for w in breaks.windows(2) {
-                    x.push(w[0]);
-                    x.push(0.5 * (w[0] + w[1]));
-                }
-                x.push(*breaks.last().expect("at least one element"));
-                x
-            };
-            let grid = WaterGrid::new(
-                lattice(&mesh.product_block.r_breaks),
-                lattice(&mesh.product_block.z_breaks),
-            );
+            let grid = water_grid.clone().expect("built with the moisture model");
+            let cell_rows: Vec<Vec<CellRow>> = cell_weights
+                .iter()
+                .enumerate()
+                .map(|(k, weights)| {
+                    let (t_col, c_col) = (product_first + k, n + k);
+                    weights
+                        .iter()
+                        .map(|&(row, weight)| CellRow {
+                            row,
+                            weight,
+                            at_t: pattern.position(row, t_col).expect("row and cell share an element"),
+                            at_c: pattern.position(row, c_col).expect("row and cell share an element"),
+                        })
+                        .collect()
+                })
+                .collect();
+            let link_rows: Vec<Vec<LinkRow>> = grid
+                .links
+                .iter()
+                .map(|l| {
+                    let cols = [product_first + l.a, product_first + l.b, n + l.a, n + l.b];
+                    let mut rows: std::collections::BTreeMap<usize, (f64, f64)> = std::collections::BTreeMap::new();
+                    for &(i, w) in &cell_weights[l.a] {
+                        rows.entry(i).or_default().0 += w;
+                    }
+                    for &(i, w) in &cell_weights[l.b] {
+                        rows.entry(i).or_default().1 += w;
+                    }
+                    rows.into_iter()
+                        .map(|(row, (weight_a, weight_b))| LinkRow {
+                            row,
+                            weight_a,
+                            weight_b,
+                            at: cols.map(|c| pattern.position(row, c).expect("added to the pattern")),
+                        })
+                        .collect()
+                })
+                .collect();
             let zone = |z_lo: f64, z_hi: f64| {
                 let cells = grid.zone_volumes(MOISTURE_SAMPLE_RADIUS_M, z_lo, z_hi);
                 let volume = cells.iter().map(|c| c.1).sum();
@@ -457,24 +531,6 @@ impl Model {
                         })
                     })
                     .collect(),
-                face_positions: mesh
-                    .faces
-                    .iter()
-                    .map(|f| {
-                        matches!(f.kind, FaceKind::ProductTop | FaceKind::ProductSide).then(|| {
-                            let dofs = coupled(&f.nodes);
-                            (dofs, pattern.block_positions(&dofs, &dofs))
-                        })
-                    })
-                    .collect(),
-                contact_positions: mesh
-                    .contact
-                    .iter()
-                    .map(|c| {
-                        let dofs = coupled(&c.product);
-                        (dofs, pattern.block_positions(&dofs, &dofs))
-                    })
-                    .collect(),
                 drip_coefficient_m_s: m.drip_coefficient_m_s,
                 free_face_mass_transfer_m_s: m.free_face_mass_transfer_m_s,
                 air_vapour_density_kg_m3: m.air_relative_humidity
@@ -487,11 +543,13 @@ impl Model {
                 ],
                 node_positions,
                 link_positions,
+                cell_rows,
+                link_rows,
                 grid,
                 water_dof_offset: n,
             }
         });
-        let product_volume_m3: f64 = zone_weights(&mesh, f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY).1;
+        let product_volume_m3: f64 = zone_weights(&mesh, 0.0, f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY).1;
         let symbolic = SymbolicFactorization::new(&pattern, solver_kind)
             .map_err(|source| TwinError::Solver { clock_s: 0.0, source })?;
 
@@ -1334,7 +1392,7 @@ fn assemble(
             rates.pan_air_loss_w += terms.total_w;
         }
         // Water leaving the free faces: vapour (h_m, Table 1) from top and side, drip from the side.
-        if let Some((m, Some((dofs, positions)))) = model.moisture.as_ref().map(|m| (m, m.face_positions[f].as_ref())) {
+        if let (Some(m), true) = (&model.moisture, product_face) {
             let coords = mesh.edge_coords(&face.nodes);
             let w_f = face.nodes.map(|n| model.water_at(temps, n));
             if m.free_face_mass_transfer_m_s > 0.0 {
@@ -1345,7 +1403,7 @@ fn assemble(
                     let (r, dr) = smooth_ramp(rho_v * a - rho_air, 1e-4);
                     (hm * r, hm * dr * drho_v * a, hm * dr * rho_v * da)
                 });
-                scatter_water_face(work, dofs, positions, &terms, theta);
+                scatter_water_face(work, m, &face.nodes, mesh.product_nodes.start, &terms, theta);
                 rates.free_face_evaporation_kg_s += terms.mass_kg_s;
                 rates.evaporation_w += terms.energy_w;
             }
@@ -1356,7 +1414,7 @@ fn assemble(
                     let (r, dr) = smooth_ramp(c - ceq, DRIP_SMOOTHING_KG_M3);
                     (kd * r, -kd * dr * dceq, kd * dr)
                 });
-                scatter_water_face(work, dofs, positions, &terms, theta);
+                scatter_water_face(work, m, &face.nodes, mesh.product_nodes.start, &terms, theta);
                 rates.drip_kg_s += terms.mass_kg_s;
                 rates.drip_w += terms.energy_w;
             }
@@ -1407,8 +1465,7 @@ fn assemble(
                 let (a, da) = m.law.availability(c);
                 (q * a / latent, dq * a / latent, q * da / latent)
             });
-            let (dofs, positions) = &m.contact_positions[c];
-            scatter_water_face(work, dofs, positions, &terms, theta);
+            scatter_water_face(work, m, &contact.product, mesh.product_nodes.start, &terms, theta);
             rates.contact_evaporation_kg_s += terms.mass_kg_s;
             rates.evaporation_w += terms.energy_w;
         } else if let (true, Some(law)) = (placed, &model.evaporation) {
@@ -1455,7 +1512,9 @@ fn assemble(
 }
 
 /// The node-centred water terms: storage of water and of the enthalpy it holds, two-point
-/// transport with the enthalpy it carries, and boiling (see [`crate::moisture`]).
+/// transport with the enthalpy it carries, and boiling (see [`crate::moisture`]). Water rows are
+/// the control volumes'; every energy term of control volume k goes to the FE rows of its
+/// [`CellRow`]s.
 fn assemble_water(
     model: &Model,
     m: &MoistureModel,
@@ -1471,26 +1530,31 @@ fn assemble_water(
         let (node, dof) = (first + k, m.water_dof_offset + k);
         let (t, c) = (u[node], u[dof]);
         let (hw, cw) = water_enthalpy(t);
-        let [[tt, tc], [ct, cc]] = m.node_positions[k];
+        let [_, [ct, cc]] = m.node_positions[k];
+        // Storage: water V c, and the enthalpy it holds V c h_w(T_k).
         work.moment[dof] += volume * c;
-        work.moment[node] += volume * c * hw;
         work.values[cc] += ch * volume;
-        work.values[tt] += ch * volume * c * cw;
-        work.values[tc] += ch * volume * hw;
+        let mut energy = (volume * c * hw, ch * volume * c * cw, ch * volume * hw, 0.0);
         let (rate, rate_t, rate_c) = m.law.boiling_rate(t, c);
         if rate != 0.0 || rate_t != 0.0 {
             let e = latent + hw;
             work.flux[dof] += volume * rate;
-            work.flux[node] += volume * e * rate;
             work.values[ct] += theta * volume * rate_t;
             work.values[cc] += theta * volume * rate_c;
-            work.values[tt] += theta * volume * (cw * rate + e * rate_t);
-            work.values[tc] += theta * volume * e * rate_c;
+            energy.3 = volume * e * rate;
+            energy.1 += theta * volume * (cw * rate + e * rate_t);
+            energy.2 += theta * volume * e * rate_c;
             rates.boiling_kg_s += volume * rate;
             rates.evaporation_w += volume * e * rate;
         }
+        for r in &m.cell_rows[k] {
+            work.moment[r.row] += r.weight * energy.0;
+            work.flux[r.row] += r.weight * energy.3;
+            work.values[r.at_t] += r.weight * energy.1;
+            work.values[r.at_c] += r.weight * energy.2;
+        }
     }
-    for (link, positions) in m.grid.links.iter().zip(&m.link_positions) {
+    for ((link, positions), rows) in m.grid.links.iter().zip(&m.link_positions).zip(&m.link_rows) {
         let (na, nb) = (first + link.a, first + link.b);
         let (da, db) = (m.water_dof_offset + link.a, m.water_dof_offset + link.b);
         let (ta, tb) = (u[na], u[nb]);
@@ -1499,28 +1563,45 @@ fn assemble_water(
         let (hw, cw) = water_enthalpy(0.5 * (ta + tb));
         work.flux[da] += q;
         work.flux[db] -= q;
-        work.flux[na] += hw * q;
-        work.flux[nb] -= hw * q;
         // Local order [T_a, T_b, c_a, c_b]; dq is by (c_a, c_b, T_a, T_b).
         let dq_local = [dq[2], dq[3], dq[0], dq[1]];
         for (col, &d) in dq_local.iter().enumerate() {
-            let de = hw * d + if col < 2 { 0.5 * cw * q } else { 0.0 };
-            work.values[positions[0][col]] += theta * de;
-            work.values[positions[1][col]] -= theta * de;
             work.values[positions[2][col]] += theta * d;
             work.values[positions[3][col]] -= theta * d;
+        }
+        // The enthalpy h_w q leaves cell a and enters cell b.
+        let de: [f64; 4] = std::array::from_fn(|col| hw * dq_local[col] + if col < 2 { 0.5 * cw * q } else { 0.0 });
+        for r in rows {
+            let w = r.weight_a - r.weight_b;
+            work.flux[r.row] += w * hw * q;
+            for col in 0..4 {
+                work.values[r.at[col]] += theta * w * de[col];
+            }
         }
     }
 }
 
-/// Adds a water outflow face's terms at unknowns `dofs` = [T a, m, b, c a, m, b].
+/// Adds a water outflow face's nodal terms: the mass leaves the nodes' control volumes, the energy
+/// their FE rows.
 fn scatter_water_face(
     work: &mut Workspace,
-    dofs: &[usize; 6],
-    positions: &[[usize; 6]; 6],
+    m: &MoistureModel,
+    nodes: &[usize; 3],
+    first: usize,
     terms: &crate::moisture::WaterFaceTerms,
     theta: f64,
 ) {
-    scatter_vector(&mut work.flux, dofs, &terms.residual);
-    scatter_matrix(&mut work.values, positions, |i, j| theta * terms.jacobian[i][j]);
+    for a in 0..3 {
+        let k = nodes[a] - first;
+        let dof = m.water_dof_offset + k;
+        let [_, [ct, cc]] = m.node_positions[k];
+        work.flux[dof] += terms.residual[3 + a];
+        work.values[ct] += theta * terms.jacobian[3 + a][a];
+        work.values[cc] += theta * terms.jacobian[3 + a][3 + a];
+        for r in &m.cell_rows[k] {
+            work.flux[r.row] += r.weight * terms.residual[a];
+            work.values[r.at_t] += theta * r.weight * terms.jacobian[a][a];
+            work.values[r.at_c] += theta * r.weight * terms.jacobian[a][3 + a];
+        }
+    }
 }

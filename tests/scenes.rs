@@ -58,10 +58,7 @@ fn negative_radius_is_refused_naming_the_key_and_reason() {
 #[test]
 fn nan_is_refused() {
     let msg = refused(&burger_text().replace("\nh_w_m2k = 5.0", "\nh_w_m2k = nan"));
-    assert!(
-        msg.contains("air.h_w_m2k") && msg.contains("finite"),
-        "{msg}"
-    );
+    assert!(msg.contains("air.h_w_m2k") && msg.contains("finite"), "{msg}");
 }
 
 #[test]
