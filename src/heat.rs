@@ -9,18 +9,18 @@
 use nalgebra::{SMatrix, SVector};
 
 use crate::element::{axisymmetric_measure, q9_point, DegenerateElement};
-use crate::material::Material;
+use crate::material::{water_enthalpy, Material};
 use crate::quadrature::{tensor_points, GAUSS_3};
 
 /// Element vectors and Jacobian of the energy equation.
 #[derive(Debug, Clone)]
 pub struct ElementHeat {
-    /// ∫ H(T) N_i dΩ (J/m³·m³ = J), the enthalpy moments.
+    /// ∫ H N_i dΩ (J), the enthalpy moments.
     pub enthalpy_moment: SVector<f64, 9>,
     /// ∫ k ∇T·∇N_i dΩ (W), the conduction flux.
     pub conduction: SVector<f64, 9>,
-    /// ∂(c_H·moment + c_F·conduction)/∂T_j.
-    pub jacobian: SMatrix<f64, 9, 9>,
+    /// ∂(c_H·moment + c_F·conduction)/∂u_j with u = [T_0..T_8, c_w,0..c_w,8].
+    pub jacobian: SMatrix<f64, 9, 18>,
 }
 
 impl Default for ElementHeat {
@@ -33,12 +33,20 @@ impl Default for ElementHeat {
     }
 }
 
+/// How the element kernel treats the Jacobian and the water's enthalpy.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct HeatKernel {
+    /// Include the nonsymmetric ∂k/∂T N_j ∇T·∇N_i (and ∂k/∂c_w) terms; without them the T block
+    /// is symmetric positive definite.
+    pub exact_jacobian: bool,
+    /// Store the water's enthalpy c_w h_w(T) in the element (heat only); false when the water
+    /// model holds it in its control volumes and the element keeps only the dry solid's share.
+    pub water_enthalpy: bool,
+}
+
 /// Evaluates the element terms at nodal temperatures `temps` (K) and water concentrations `water`
-/// (kg/m³), held fixed (the heat-only model).
-///
-/// `capacity_coefficient` multiplies the storage Jacobian, `flux_coefficient` the conduction
-/// Jacobian (the vectors are returned unscaled). With `exact_jacobian` false the nonsymmetric
-/// term ∂k/∂T N_j ∇T·∇N_i is left out, leaving a symmetric positive-definite matrix.
+/// (kg/m³). `capacity_coefficient` multiplies the storage Jacobian, `flux_coefficient` the
+/// conduction Jacobian (the vectors are returned unscaled).
 #[allow(clippy::too_many_arguments)] // the kernel's inputs are all distinct physical quantities
 pub fn element_heat(
     coords: &[[f64; 2]; 9],
@@ -47,12 +55,13 @@ pub fn element_heat(
     material: &Material,
     capacity_coefficient: f64,
     flux_coefficient: f64,
-    exact_jacobian: bool,
+    kernel: HeatKernel,
     out: &mut ElementHeat,
 ) -> Result<(), DegenerateElement> {
     out.enthalpy_moment.fill(0.0);
     out.conduction.fill(0.0);
     out.jacobian.fill(0.0);
+    let exact = if kernel.exact_jacobian { 1.0 } else { 0.0 };
     for (xi, eta, w) in tensor_points(GAUSS_3) {
         let p = q9_point(coords, xi, eta)?;
         let dv = axisymmetric_measure(p.r, p.det_jacobian, w);
@@ -64,21 +73,26 @@ pub fn element_heat(
             gz += p.gradient[a][1] * temps[a];
         }
         let s = material.state(t, cw);
-        let cap = capacity_coefficient * s.heat_capacity_j_m3k * dv;
-        let k = flux_coefficient * s.conductivity_w_mk * dv;
-        let dk = if exact_jacobian {
-            flux_coefficient * s.conductivity_slope_w_mk2 * dv
+        let (enthalpy, capacity) = if kernel.water_enthalpy {
+            (s.enthalpy_j_m3, s.heat_capacity_j_m3k)
         } else {
-            0.0
+            let (hw, cpw) = water_enthalpy(t);
+            (s.enthalpy_j_m3 - cw * hw, s.heat_capacity_j_m3k - cw * cpw)
         };
+        let cap = capacity_coefficient * capacity * dv;
+        let k = flux_coefficient * s.conductivity_w_mk * dv;
+        let dk_dt = exact * flux_coefficient * s.conductivity_slope_w_mk2 * dv;
+        let dk_dc = exact * flux_coefficient * s.conductivity_water_slope * dv;
         for i in 0..9 {
             let (ni, gi) = (p.shape[i], p.gradient[i]);
             let grad_t_dot_gi = gr * gi[0] + gz * gi[1];
-            out.enthalpy_moment[i] += s.enthalpy_j_m3 * ni * dv;
+            out.enthalpy_moment[i] += enthalpy * ni * dv;
             out.conduction[i] += s.conductivity_w_mk * grad_t_dot_gi * dv;
             for j in 0..9 {
                 let (nj, gj) = (p.shape[j], p.gradient[j]);
-                out.jacobian[(i, j)] += cap * ni * nj + k * (gi[0] * gj[0] + gi[1] * gj[1]) + dk * nj * grad_t_dot_gi;
+                out.jacobian[(i, j)] +=
+                    cap * ni * nj + k * (gi[0] * gj[0] + gi[1] * gj[1]) + dk_dt * nj * grad_t_dot_gi;
+                out.jacobian[(i, 9 + j)] += dk_dc * nj * grad_t_dot_gi;
             }
         }
     }
@@ -116,6 +130,11 @@ pub fn element_load(coords: &[[f64; 2]; 9], f: impl Fn(f64, f64) -> f64) -> Resu
 mod tests {
     use super::*;
 
+    const EXACT: HeatKernel = HeatKernel {
+        exact_jacobian: true,
+        water_enthalpy: true,
+    };
+
     fn coords() -> [[f64; 2]; 9] {
         let (r0, r1, z0, z1) = (0.0, 0.01, 0.0, 0.004);
         let (rm, zm) = ((r0 + r1) / 2.0, (z0 + z1) / 2.0);
@@ -142,7 +161,7 @@ mod tests {
         let water = [0.75 * 997.2; 9];
         let (ch, cf) = (3.0, 0.7);
         let mut base = ElementHeat::default();
-        element_heat(&coords(), &temps, &water, &material, ch, cf, true, &mut base).unwrap();
+        element_heat(&coords(), &temps, &water, &material, ch, cf, EXACT, &mut base).unwrap();
         let residual = |e: &ElementHeat| ch * e.enthalpy_moment + cf * e.conduction;
         let h = 1e-4;
         for j in 0..9 {
@@ -150,8 +169,8 @@ mod tests {
             tp[j] += h;
             tm[j] -= h;
             let (mut ep, mut em) = (ElementHeat::default(), ElementHeat::default());
-            element_heat(&coords(), &tp, &water, &material, ch, cf, true, &mut ep).unwrap();
-            element_heat(&coords(), &tm, &water, &material, ch, cf, true, &mut em).unwrap();
+            element_heat(&coords(), &tp, &water, &material, ch, cf, EXACT, &mut ep).unwrap();
+            element_heat(&coords(), &tm, &water, &material, ch, cf, EXACT, &mut em).unwrap();
             let fd = (residual(&ep) - residual(&em)) / (2.0 * h);
             for i in 0..9 {
                 // FD noise scales with the column's largest entry.
@@ -167,12 +186,50 @@ mod tests {
     }
 
     #[test]
+    fn jacobian_without_water_enthalpy_matches_finite_differences_in_t_and_water() {
+        // The kernel of the moisture model: dry storage only, k depending on c_w.
+        let material = Material::Meat {
+            dry_density_kg_m3: 270.0,
+            conductivity_g: 0.2,
+        };
+        let kernel = HeatKernel {
+            exact_jacobian: true,
+            water_enthalpy: false,
+        };
+        let temps: [f64; 9] = std::array::from_fn(|a| 330.0 + 4.5 * a as f64);
+        let water: [f64; 9] = std::array::from_fn(|a| 600.0 + 20.0 * a as f64);
+        let eval = |t: &[f64; 9], c: &[f64; 9]| {
+            let mut e = ElementHeat::default();
+            element_heat(&coords(), t, c, &material, 2.0, 0.8, kernel, &mut e).unwrap();
+            e
+        };
+        let base = eval(&temps, &water);
+        let residual = |e: &ElementHeat| 2.0 * e.enthalpy_moment + 0.8 * e.conduction;
+        for j in 0..18 {
+            let h = if j < 9 { 1e-4 } else { 1e-3 };
+            let (mut tp, mut tm, mut wp, mut wm) = (temps, temps, water, water);
+            if j < 9 {
+                tp[j] += h;
+                tm[j] -= h;
+            } else {
+                wp[j - 9] += h;
+                wm[j - 9] -= h;
+            }
+            let fd = (residual(&eval(&tp, &wp)) - residual(&eval(&tm, &wm))) / (2.0 * h);
+            for i in 0..9 {
+                let scale = base.jacobian.column(j).amax().max(fd.amax()).max(1e-12);
+                assert!((fd[i] - base.jacobian[(i, j)]).abs() < 1e-5 * scale, "J[{i},{j}]");
+            }
+        }
+    }
+
+    #[test]
     fn uniform_temperature_has_no_conduction_flux() {
         let material = Material::Gel {
             dry_density_kg_m3: 17.0,
         };
         let mut e = ElementHeat::default();
-        element_heat(&coords(), &[350.0; 9], &[980.0; 9], &material, 1.0, 1.0, true, &mut e).unwrap();
+        element_heat(&coords(), &[350.0; 9], &[980.0; 9], &material, 1.0, 1.0, EXACT, &mut e).unwrap();
         // Round-off only: Σ_a ∇N_a = 0 exactly, so k ∇T·∇N_i is of order ε·k·T/h·volume.
         assert!(e.conduction.abs().max() < 1e-12, "{}", e.conduction.abs().max());
     }

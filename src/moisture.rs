@@ -17,12 +17,11 @@
 //! boiling zone of Sect. 5.2.1); s(c_w) = x²/(1 + x²), x = c_w/c_δ, turns every sink off as the water runs
 //! out, so a dried region stops evaporating and can heat past 100 °C.
 
-use nalgebra::{SMatrix, SVector};
 use serde::{Deserialize, Serialize};
 
-use crate::element::{axisymmetric_measure, edge_point, q9_point, DegenerateElement};
-use crate::material::{water_enthalpy, Material, ZERO_CELSIUS_K};
-use crate::quadrature::{tensor_points, GAUSS_3};
+use crate::element::{axisymmetric_measure, edge_point};
+use crate::material::{water_enthalpy, ZERO_CELSIUS_K};
+use crate::quadrature::GAUSS_3;
 use crate::whc::WaterHoldingCapacity;
 
 /// C¹ ramp: 0 below 0, x²/(2δ) on [0, δ], x − δ/2 above; returns (value, slope).
@@ -106,74 +105,6 @@ pub fn saturated_vapour_density(t_k: f64) -> (f64, f64) {
     let rho = p * MOLAR_MASS_KG_MOL / (GAS_CONSTANT * t_k);
     let drho = MOLAR_MASS_KG_MOL / GAS_CONSTANT * (dp / t_k - p / (t_k * t_k));
     (rho, drho)
-}
-
-/// Element vectors and Jacobian of the energy equation on a product element whose water is an
-/// unknown. Rows 0..9 are energy; columns 0..9 are T, 9..18 c_w. The water's own storage,
-/// transport and sinks are node-centred ([`WaterGrid`]), and so is the enthalpy the water holds.
-#[derive(Debug, Clone)]
-pub struct ElementCoupled {
-    /// ∫ H_dry(T) N_i dΩ (J), the dry solid's enthalpy moments.
-    pub moment: SVector<f64, 9>,
-    /// ∫ k ∇T·∇N_i dΩ (W).
-    pub flux: SVector<f64, 9>,
-    pub jacobian: SMatrix<f64, 9, 18>,
-}
-
-impl Default for ElementCoupled {
-    fn default() -> Self {
-        ElementCoupled {
-            moment: SVector::zeros(),
-            flux: SVector::zeros(),
-            jacobian: SMatrix::zeros(),
-        }
-    }
-}
-
-/// Evaluates the FE energy terms (dry storage, conduction with k(T, c_w)) on a product element;
-/// the Jacobian is `capacity_coefficient`·∂moment + `flux_coefficient`·∂flux.
-pub fn element_heat_dry(
-    coords: &[[f64; 2]; 9],
-    temps: &[f64; 9],
-    water: &[f64; 9],
-    material: &Material,
-    capacity_coefficient: f64,
-    flux_coefficient: f64,
-    out: &mut ElementCoupled,
-) -> Result<(), DegenerateElement> {
-    out.moment.fill(0.0);
-    out.flux.fill(0.0);
-    out.jacobian.fill(0.0);
-    let (cap, th) = (capacity_coefficient, flux_coefficient);
-    for (xi, eta, w) in tensor_points(GAUSS_3) {
-        let p = q9_point(coords, xi, eta)?;
-        let dv = axisymmetric_measure(p.r, p.det_jacobian, w);
-        let (mut t, mut c, mut gt) = (0.0, 0.0, [0.0; 2]);
-        for a in 0..9 {
-            t += p.shape[a] * temps[a];
-            c += p.shape[a] * water[a];
-            gt[0] += p.gradient[a][0] * temps[a];
-            gt[1] += p.gradient[a][1] * temps[a];
-        }
-        let st = material.state(t, c);
-        let (hw, cw) = water_enthalpy(t);
-        // The solid's share: H − c h_w.
-        let (h_dry, c_dry) = (st.enthalpy_j_m3 - c * hw, st.heat_capacity_j_m3k - c * cw);
-        for i in 0..9 {
-            let (ni, gi) = (p.shape[i], p.gradient[i]);
-            let gt_gi = gt[0] * gi[0] + gt[1] * gi[1];
-            out.moment[i] += h_dry * ni * dv;
-            out.flux[i] += st.conductivity_w_mk * gt_gi * dv;
-            for j in 0..9 {
-                let (nj, gj) = (p.shape[j], p.gradient[j]);
-                let gj_gi = gj[0] * gi[0] + gj[1] * gi[1];
-                out.jacobian[(i, j)] += cap * c_dry * ni * nj * dv
-                    + th * (st.conductivity_w_mk * gj_gi + st.conductivity_slope_w_mk2 * nj * gt_gi) * dv;
-                out.jacobian[(i, 9 + j)] += th * st.conductivity_water_slope * nj * gt_gi * dv;
-            }
-        }
-    }
-    Ok(())
 }
 
 /// Two neighbouring nodes of the water grid and the geometry of the face between them.
@@ -380,58 +311,6 @@ mod tests {
             },
             dry_out_kg_m3: 16.0,
             latent_heat_j_kg: 2.26e6,
-        }
-    }
-
-    fn coords() -> [[f64; 2]; 9] {
-        let (r0, r1, z0, z1) = (0.01, 0.02, 0.0, 0.004);
-        let (rm, zm) = ((r0 + r1) / 2.0, (z0 + z1) / 2.0);
-        [
-            [r0, z0],
-            [r1, z0],
-            [r1, z1],
-            [r0, z1],
-            [rm, z0],
-            [r1, zm],
-            [rm, z1],
-            [r0, zm],
-            [rm, zm],
-        ]
-    }
-
-    fn eval(temps: &[f64; 9], water: &[f64; 9], out: &mut ElementCoupled) {
-        let material = Material::Meat {
-            dry_density_kg_m3: 270.0,
-            conductivity_g: 0.2,
-        };
-        element_heat_dry(&coords(), temps, water, &material, 2.0, 0.8, out).unwrap();
-    }
-
-    #[test]
-    fn dry_energy_jacobian_matches_finite_differences() {
-        let temps: [f64; 9] = std::array::from_fn(|a| 330.0 + 4.5 * a as f64);
-        let water: [f64; 9] = std::array::from_fn(|a| 600.0 + 20.0 * a as f64);
-        let mut base = ElementCoupled::default();
-        eval(&temps, &water, &mut base);
-        let residual = |e: &ElementCoupled| 2.0 * e.moment + 0.8 * e.flux;
-        for j in 0..18 {
-            let h = if j < 9 { 1e-4 } else { 1e-3 };
-            let (mut tp, mut tm, mut wp, mut wm) = (temps, temps, water, water);
-            if j < 9 {
-                tp[j] += h;
-                tm[j] -= h;
-            } else {
-                wp[j - 9] += h;
-                wm[j - 9] -= h;
-            }
-            let (mut ep, mut em) = (ElementCoupled::default(), ElementCoupled::default());
-            eval(&tp, &wp, &mut ep);
-            eval(&tm, &wm, &mut em);
-            let fd = (residual(&ep) - residual(&em)) / (2.0 * h);
-            for i in 0..9 {
-                let scale = base.jacobian.column(j).amax().max(fd.amax()).max(1e-12);
-                assert!((fd[i] - base.jacobian[(i, j)]).abs() < 1e-5 * scale, "J[{i},{j}]");
-            }
         }
     }
 

@@ -17,13 +17,12 @@ use crate::convection::convection_face;
 use crate::element::{axisymmetric_measure, edge_point, q9_shape};
 use crate::energy::{EnergyBalance, EnergyLedger, HeatRates, WaterBalance};
 use crate::evaporation::{evaporation_face, EvaporationLaw};
-use crate::heat::{element_heat, element_volume_weights, ElementHeat};
+use crate::heat::{element_heat, element_volume_weights, ElementHeat, HeatKernel};
 use crate::hob::FryingSensorControl;
 use crate::material::{water, water_enthalpy, Material, ZERO_CELSIUS_K};
 use crate::mesh::{Body, FaceKind, Geometry, Mesh, PanGeometry};
 use crate::moisture::{
-    element_heat_dry, link_flux, saturated_vapour_density, smooth_ramp, water_outflow_face, BoilingLaw, ElementCoupled,
-    MoistureLaw, WaterGrid,
+    link_flux, saturated_vapour_density, smooth_ramp, water_outflow_face, BoilingLaw, MoistureLaw, WaterGrid,
 };
 use crate::quadrature::{tensor_points, GAUSS_3};
 use crate::scene::{Integrator, PanConfig, Scene};
@@ -787,7 +786,6 @@ struct Workspace {
     history: Vec<f64>,
     candidate: Vec<f64>,
     element: ElementHeat,
-    coupled: ElementCoupled,
     /// The sensor column u of the Jacobian (J = A + u e_sᵀ) and A⁻¹u, for Cholesky.
     power_column: Vec<f64>,
     power_column_active: bool,
@@ -806,7 +804,6 @@ impl Workspace {
             history: vec![0.0; n],
             candidate: vec![0.0; n],
             element: ElementHeat::default(),
-            coupled: ElementCoupled::default(),
             power_column: vec![0.0; n],
             power_column_active: false,
             power_column_solution: vec![0.0; n],
@@ -1335,14 +1332,27 @@ fn assemble(
         let w_e = el.map(|n| model.water_at(temps, n));
         if let Some(positions) = model.moisture.as_ref().and_then(|m| m.element_positions[e].as_ref()) {
             let coords = mesh.element_coords(e);
-            element_heat_dry(&coords, &t_e, &w_e, model.material(e), ch, theta, &mut work.coupled)
-                .map_err(|d| degenerate(e, d))?;
-            let ec = &work.coupled;
-            scatter_vector(&mut work.moment, el, &ec.moment.into());
-            scatter_vector(&mut work.flux, el, &ec.flux.into());
+            let kernel = HeatKernel {
+                exact_jacobian: true,
+                water_enthalpy: false,
+            };
+            element_heat(
+                &coords,
+                &t_e,
+                &w_e,
+                model.material(e),
+                ch,
+                theta,
+                kernel,
+                &mut work.element,
+            )
+            .map_err(|d| degenerate(e, d))?;
+            let eh = &work.element;
+            scatter_vector(&mut work.moment, el, &eh.enthalpy_moment.into());
+            scatter_vector(&mut work.flux, el, &eh.conduction.into());
             for (i, row) in positions.iter().take(9).enumerate() {
                 for (j, &p) in row.iter().enumerate() {
-                    work.values[p] += ec.jacobian[(i, j)];
+                    work.values[p] += eh.jacobian[(i, j)];
                 }
             }
             continue;
@@ -1354,7 +1364,10 @@ fn assemble(
             model.material(e),
             ch,
             theta,
-            exact,
+            HeatKernel {
+                exact_jacobian: exact,
+                water_enthalpy: true,
+            },
             &mut work.element,
         )
         .map_err(|d| degenerate(e, d))?;

@@ -5,7 +5,7 @@ mod common;
 use hobtwin::assembly::{scatter_matrix, scatter_vector, SparsityPattern};
 use hobtwin::convection::convection_face;
 use hobtwin::element::{axisymmetric_measure, edge_point, q9_point};
-use hobtwin::heat::{element_heat, element_load, ElementHeat};
+use hobtwin::heat::{element_heat, element_load, ElementHeat, HeatKernel};
 use hobtwin::material::Material;
 use hobtwin::mesh::{FaceKind, Geometry, Mesh, MeshSpec};
 use hobtwin::quadrature::{tensor_points, GAUSS_3, GAUSS_4};
@@ -65,9 +65,13 @@ fn manufactured_l2_error(n: usize) -> f64 {
     let mut values = vec![0.0; pattern.nonzeros()];
     let mut rhs = vec![0.0; mesh.node_count()];
     let mut eh = ElementHeat::default();
+    let kernel = HeatKernel {
+        exact_jacobian: true,
+        water_enthalpy: true,
+    };
     for (e, el) in mesh.elements.iter().enumerate() {
         let coords = mesh.element_coords(e);
-        element_heat(&coords, &[0.0; 9], &[0.0; 9], &material, 0.0, 1.0, true, &mut eh).unwrap();
+        element_heat(&coords, &[0.0; 9], &[0.0; 9], &material, 0.0, 1.0, kernel, &mut eh).unwrap();
         scatter_matrix(&mut values, &pattern.block_positions(el, el), |i, j| {
             eh.jacobian[(i, j)]
         });
