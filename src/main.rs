@@ -99,6 +99,9 @@ struct Overrides {
     /// Multiply elements per direction and divide time steps by this factor.
     #[arg(long)]
     refine: Option<f64>,
+    /// How heat and water are solved together (with moisture).
+    #[arg(long)]
+    coupling: Option<hobtwin::scene::Coupling>,
 }
 
 impl Overrides {
@@ -113,6 +116,9 @@ impl Overrides {
         }
         if let Some(k) = self.linear_solver {
             scene.time.linear_solver = k;
+        }
+        if let Some(c) = self.coupling {
+            scene.time.coupling = c;
         }
         let problems = scene.validate();
         anyhow::ensure!(

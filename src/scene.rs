@@ -331,6 +331,20 @@ pub struct TimeConfig {
     pub max_newton_iterations: usize,
     /// Cholesky of the symmetric Jacobian (default, fastest) or LU of the exact Jacobian.
     pub linear_solver: LinearSolverKind,
+    /// With moisture: one Newton system for heat and water, or a converged splitting.
+    pub coupling: Coupling,
+}
+
+/// How the heat and water equations are solved together.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Coupling {
+    /// Newton on the whole coupled system (exact Jacobian, one LU per iteration).
+    #[default]
+    Monolithic,
+    /// Alternate Newton steps on the temperatures (water frozen) and on the water (temperatures
+    /// frozen) until both updates meet the tolerance.
+    Splitting,
 }
 
 impl Default for TimeConfig {
@@ -343,6 +357,7 @@ impl Default for TimeConfig {
             newton_tolerance_k: 1e-4,
             max_newton_iterations: 12,
             linear_solver: LinearSolverKind::Cholesky,
+            coupling: Coupling::Monolithic,
         }
     }
 }

@@ -25,7 +25,7 @@ use crate::moisture::{
     link_flux, saturated_vapour_density, smooth_ramp, water_outflow_face, BoilingLaw, MoistureLaw, WaterGrid,
 };
 use crate::quadrature::{tensor_points, GAUSS_3};
-use crate::scene::{Integrator, PanConfig, Scene};
+use crate::scene::{Coupling, Integrator, PanConfig, Scene};
 use crate::solver::{LinearSolverKind, SolverError, SparseSolver, SymbolicFactorization};
 
 /// Height of the near-contact probe above the product's bottom (m), Sect. 3.5.
@@ -200,6 +200,8 @@ pub struct Model {
     /// (node, weight) with Σ weight = 1: the area-weighted mean of the top face.
     top_weights: Vec<(usize, f64)>,
     unknowns: usize,
+    /// Present when the coupled system is solved by a converged splitting.
+    splitting: Option<Splitting>,
     initial_water_kg_m3: f64,
     product_initial_mass_kg: f64,
     moisture: Option<MoistureModel>,
@@ -213,6 +215,72 @@ pub const MOISTURE_SAMPLE_RADIUS_M: f64 = 0.010;
 const BOILING_SMOOTHING_K: f64 = 0.5;
 /// Width of the C¹ ramp of the drip law (kg/m³).
 const DRIP_SMOOTHING_KG_M3: f64 = 2.0;
+
+/// Sub-matrices of the converged splitting: the temperature block and the water block of the
+/// full Jacobian, with their own symbolic factorisations.
+#[derive(Debug)]
+struct Splitting {
+    heat_pattern: SparsityPattern,
+    /// Position in the full values of every entry of the temperature block, in its order.
+    heat_map: Vec<usize>,
+    heat_symbolic: SymbolicFactorization,
+    water_pattern: SparsityPattern,
+    water_map: Vec<usize>,
+    water_symbolic: SymbolicFactorization,
+}
+
+impl Splitting {
+    fn new(full: &SparsityPattern, nodes: usize) -> Result<Splitting, SolverError> {
+        let n = full.dimension();
+        let col_ptr = full.symbolic().col_ptr();
+        let row_idx = full.symbolic().row_idx();
+        let block = |lo: usize, hi: usize| {
+            let mut pairs = Vec::new();
+            for col in lo..hi {
+                for p in col_ptr[col]..col_ptr[col + 1] {
+                    let row = row_idx[p];
+                    if (lo..hi).contains(&row) {
+                        pairs.push((row - lo, col - lo));
+                    }
+                }
+            }
+            let pattern = SparsityPattern::from_pairs(hi - lo, pairs);
+            // Map every block entry (in the block's CSC order) to its full position.
+            let mut map = Vec::with_capacity(pattern.nonzeros());
+            let (bc, br) = (
+                pattern.symbolic().col_ptr().to_vec(),
+                pattern.symbolic().row_idx().to_vec(),
+            );
+            for col in 0..hi - lo {
+                for &row in &br[bc[col]..bc[col + 1]] {
+                    map.push(
+                        full.position(row + lo, col + lo)
+                            .expect("block entry in the full pattern"),
+                    );
+                }
+            }
+            (pattern, map)
+        };
+        let (heat_pattern, heat_map) = block(0, nodes);
+        let (water_pattern, water_map) = block(nodes, n);
+        Ok(Splitting {
+            heat_symbolic: SymbolicFactorization::new(&heat_pattern, LinearSolverKind::Lu)?,
+            water_symbolic: SymbolicFactorization::new(&water_pattern, LinearSolverKind::Lu)?,
+            heat_pattern,
+            heat_map,
+            water_pattern,
+            water_map,
+        })
+    }
+}
+
+/// Work buffers of the splitting.
+struct SplitWork {
+    heat_values: Vec<f64>,
+    heat_solver: SparseSolver,
+    water_values: Vec<f64>,
+    water_solver: SparseSolver,
+}
 
 /// One FE energy row reached by a water control volume.
 #[derive(Debug, Clone, Copy)]
@@ -621,7 +689,14 @@ impl Model {
             .map(|(i, w)| (i, w / top_area))
             .collect();
 
+        let splitting = match (&scene.moisture, scene.time.coupling) {
+            (Some(_), Coupling::Splitting) => {
+                Some(Splitting::new(&pattern, n).map_err(|source| TwinError::Solver { clock_s: 0.0, source })?)
+            }
+            _ => None,
+        };
         Ok(Model {
+            splitting,
             product_initial_mass_kg: product_volume_m3 * product_material.density_kg_m3(initial_water_kg_m3),
             product_material,
             initial_water_kg_m3,
@@ -791,6 +866,7 @@ struct Workspace {
     power_column_active: bool,
     power_column_solution: Vec<f64>,
     solver: SparseSolver,
+    split: Option<SplitWork>,
 }
 
 impl Workspace {
@@ -808,6 +884,12 @@ impl Workspace {
             power_column_active: false,
             power_column_solution: vec![0.0; n],
             solver: SparseSolver::new(model.symbolic.clone()),
+            split: model.splitting.as_ref().map(|sp| SplitWork {
+                heat_values: vec![0.0; sp.heat_pattern.nonzeros()],
+                heat_solver: SparseSolver::new(sp.heat_symbolic.clone()),
+                water_values: vec![0.0; sp.water_pattern.nonzeros()],
+                water_solver: SparseSolver::new(sp.water_symbolic.clone()),
+            }),
         }
     }
 }
@@ -1047,16 +1129,25 @@ impl Twin {
                     location: model.describe_unknown(worst),
                 });
             }
-            if let Err(source) = self.work.solver.factorize(model.pattern.matrix(&self.work.values)) {
-                break Err(TwinError::Solver {
-                    clock_s: s.clock_s + h,
-                    source,
-                });
+            if let Some(split) = &model.splitting {
+                // Converged splitting: a Newton step on the temperatures with the water frozen, then
+                // one on the water with the new temperatures; repeated to the same tolerance.
+                let solved = split_solve(model, split, s, &mut temps, weights, h, inputs, &mut self.work);
+                if let Err(e) = solved {
+                    break Err(e);
+                }
+            } else {
+                if let Err(source) = self.work.solver.factorize(model.pattern.matrix(&self.work.values)) {
+                    break Err(TwinError::Solver {
+                        clock_s: s.clock_s + h,
+                        source,
+                    });
+                }
+                for r in self.work.residual.iter_mut() {
+                    *r = -*r;
+                }
+                self.work.solver.solve_in_place(&mut self.work.residual);
             }
-            for r in self.work.residual.iter_mut() {
-                *r = -*r;
-            }
-            self.work.solver.solve_in_place(&mut self.work.residual);
             if let (true, Some(hob)) = (self.work.power_column_active, &model.hob) {
                 // Sherman–Morrison for J = A + u e_sᵀ: x = A⁻¹b − A⁻¹u (e_s·A⁻¹b) / (1 + e_s·A⁻¹u).
                 let w = &mut self.work;
@@ -1069,8 +1160,11 @@ impl Twin {
                 }
             }
             last_update = 0.0;
+            let apply = model.splitting.is_none();
             for (k, (t, d)) in temps.iter_mut().zip(&self.work.residual).enumerate() {
-                *t += d;
+                if apply {
+                    *t += d;
+                }
                 let scaled = if k < nodes { d.abs() } else { water_scale * d.abs() };
                 if !d.is_finite() {
                     last_update = f64::NAN;
@@ -1522,6 +1616,56 @@ fn assemble(
         work.residual[i] = ch * work.moment[i] + theta * work.flux[i] + work.history[i];
     }
     Ok(rates)
+}
+
+/// One outer iteration of the converged splitting. On return `work.residual` holds the update
+/// applied to `u` (temperatures, then water), for the convergence test.
+#[allow(clippy::too_many_arguments)] // the Newton loop's state, passed through
+fn split_solve(
+    model: &Model,
+    split: &Splitting,
+    state: &TwinState,
+    u: &mut [f64],
+    weights: StepWeights,
+    h: f64,
+    inputs: &Inputs,
+    work: &mut Workspace,
+) -> Result<(), TwinError> {
+    let nodes = model.mesh.node_count();
+    let solver_error = |source| TwinError::Solver {
+        clock_s: state.clock_s + h,
+        source,
+    };
+    // Temperatures, water frozen (the Jacobian and residual were assembled at u by the caller).
+    let sub = work.split.as_mut().expect("workspace has splitting buffers");
+    for (&full, v) in split.heat_map.iter().zip(sub.heat_values.iter_mut()) {
+        *v = work.values[full];
+    }
+    sub.heat_solver
+        .factorize(split.heat_pattern.matrix(&sub.heat_values))
+        .map_err(solver_error)?;
+    let mut dt: Vec<f64> = work.residual[..nodes].iter().map(|r| -r).collect();
+    sub.heat_solver.solve_in_place(&mut dt);
+    for (t, d) in u[..nodes].iter_mut().zip(&dt) {
+        *t += d;
+    }
+    // Water, at the new temperatures.
+    assemble(model, state, u, weights, h, inputs, work)?;
+    let sub = work.split.as_mut().expect("workspace has splitting buffers");
+    for (&full, v) in split.water_map.iter().zip(sub.water_values.iter_mut()) {
+        *v = work.values[full];
+    }
+    sub.water_solver
+        .factorize(split.water_pattern.matrix(&sub.water_values))
+        .map_err(solver_error)?;
+    let mut dc: Vec<f64> = work.residual[nodes..].iter().map(|r| -r).collect();
+    sub.water_solver.solve_in_place(&mut dc);
+    for (c, d) in u[nodes..].iter_mut().zip(&dc) {
+        *c += d;
+    }
+    work.residual[..nodes].copy_from_slice(&dt);
+    work.residual[nodes..].copy_from_slice(&dc);
+    Ok(())
 }
 
 /// The node-centred water terms: storage of water and of the enthalpy it holds, two-point

@@ -240,3 +240,29 @@ fn water_transport_manufactured_solution_converges_at_second_order() {
         );
     }
 }
+
+/// Goal: the converged splitting solves the same discrete equations as the monolithic Newton: the
+/// outputs agree to the Newton tolerance after 200 s of cooking.
+#[test]
+fn splitting_and_monolithic_solves_agree() {
+    let run = |coupling: hobtwin::scene::Coupling| {
+        let mut scene = common::shipped("burger-f2.toml");
+        scene.time.coupling = coupling;
+        scene.time.max_newton_iterations = 40;
+        let mut twin = Twin::new(scene).unwrap();
+        twin.preheat_and_place().unwrap();
+        twin.step(200.0, &Inputs::default()).unwrap()
+    };
+    let (a, b) = (
+        run(hobtwin::scene::Coupling::Monolithic),
+        run(hobtwin::scene::Coupling::Splitting),
+    );
+    for (name, x, y) in [
+        ("core", a.core_c, b.core_c),
+        ("z2mm", a.z2mm_c, b.z2mm_c),
+        ("lower moisture", a.moisture_lower_pct, b.moisture_lower_pct),
+        ("weight loss", a.weight_loss_pct, b.weight_loss_pct),
+    ] {
+        assert!((x - y).abs() < 2e-3, "{name}: monolithic {x} vs splitting {y}");
+    }
+}
