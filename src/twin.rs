@@ -276,6 +276,8 @@ impl Splitting {
 
 /// Work buffers of the splitting.
 struct SplitWork {
+    heat_rhs: Vec<f64>,
+    water_rhs: Vec<f64>,
     heat_values: Vec<f64>,
     heat_solver: SparseSolver,
     water_values: Vec<f64>,
@@ -885,6 +887,8 @@ impl Workspace {
             power_column_solution: vec![0.0; n],
             solver: SparseSolver::new(model.symbolic.clone()),
             split: model.splitting.as_ref().map(|sp| SplitWork {
+                heat_rhs: vec![0.0; sp.heat_pattern.dimension()],
+                water_rhs: vec![0.0; sp.water_pattern.dimension()],
                 heat_values: vec![0.0; sp.heat_pattern.nonzeros()],
                 heat_solver: SparseSolver::new(sp.heat_symbolic.clone()),
                 water_values: vec![0.0; sp.water_pattern.nonzeros()],
@@ -1644,9 +1648,11 @@ fn split_solve(
     sub.heat_solver
         .factorize(split.heat_pattern.matrix(&sub.heat_values))
         .map_err(solver_error)?;
-    let mut dt: Vec<f64> = work.residual[..nodes].iter().map(|r| -r).collect();
-    sub.heat_solver.solve_in_place(&mut dt);
-    for (t, d) in u[..nodes].iter_mut().zip(&dt) {
+    for (x, r) in sub.heat_rhs.iter_mut().zip(&work.residual[..nodes]) {
+        *x = -r;
+    }
+    sub.heat_solver.solve_in_place(&mut sub.heat_rhs);
+    for (t, d) in u[..nodes].iter_mut().zip(&sub.heat_rhs) {
         *t += d;
     }
     // Water, at the new temperatures.
@@ -1658,13 +1664,15 @@ fn split_solve(
     sub.water_solver
         .factorize(split.water_pattern.matrix(&sub.water_values))
         .map_err(solver_error)?;
-    let mut dc: Vec<f64> = work.residual[nodes..].iter().map(|r| -r).collect();
-    sub.water_solver.solve_in_place(&mut dc);
-    for (c, d) in u[nodes..].iter_mut().zip(&dc) {
+    for (x, r) in sub.water_rhs.iter_mut().zip(&work.residual[nodes..]) {
+        *x = -r;
+    }
+    sub.water_solver.solve_in_place(&mut sub.water_rhs);
+    for (c, d) in u[nodes..].iter_mut().zip(&sub.water_rhs) {
         *c += d;
     }
-    work.residual[..nodes].copy_from_slice(&dt);
-    work.residual[nodes..].copy_from_slice(&dc);
+    work.residual[..nodes].copy_from_slice(&sub.heat_rhs);
+    work.residual[nodes..].copy_from_slice(&sub.water_rhs);
     Ok(())
 }
 
