@@ -78,8 +78,8 @@ fn balances_close_and_water_stays_non_negative() {
     }
 }
 
-/// Goal: the boiling zone of Sect. 5.2.1: while water remains 2 mm above the contact, z2mm stays
-/// at or below 100 °C (+2 °C), at F2 and at F5.
+/// Goal: the boiling zone of Sect. 5.2.1: while water remains 2 mm above the contact (at every axis
+/// node within 0.6 mm of it), z2mm stays at or below 100 °C (+2 °C), at F2 and at F5.
 #[test]
 fn boiling_zone_caps_the_temperature_where_water_remains() {
     for name in ["burger-f2.toml", "burger-f5.toml", "gel-f2.toml", "gel-f5.toml"] {
@@ -89,17 +89,15 @@ fn boiling_zone_caps_the_temperature_where_water_remains() {
         twin.preheat_and_place().unwrap();
         for _ in 0..132 {
             let out = twin.step(5.0, &Inputs::default()).unwrap();
-            // Water at the node nearest (r = 0, z = 2 mm).
-            let near = twin
+            // Water around the probe: the axis nodes within 0.6 mm of z = 2 mm, which the probe's
+            // interpolation spans; all of them must still hold water.
+            let around = twin
                 .snapshot()
                 .into_iter()
-                .filter(|n| n.water_kg_m3.is_finite())
-                .min_by(|a, b| {
-                    let d = |n: &hobtwin::twin::NodeSample| n.r_m.powi(2) + (n.z_m - 0.002).powi(2);
-                    d(a).total_cmp(&d(b))
-                })
-                .unwrap();
-            if near.water_kg_m3 > 0.1 * c0 {
+                .filter(|n| n.water_kg_m3.is_finite() && n.r_m == 0.0 && (n.z_m - 0.002).abs() <= 0.0006)
+                .map(|n| n.water_kg_m3)
+                .fold(f64::INFINITY, f64::min);
+            if around > 0.1 * c0 {
                 assert!(
                     out.z2mm_c <= 102.0,
                     "{name}: z2mm {:.2} °C at t = {} s with water left",

@@ -7,7 +7,8 @@ use std::path::Path;
 use hobtwin::scene::Scene;
 use hobtwin::twin::{Inputs, Twin, TwinError};
 
-const SHIPPED: [&str; 8] = [
+const SHIPPED: [&str; 9] = [
+    "burger-f2-heat-only.toml",
     "burger-f2.toml",
     "burger-f5.toml",
     "gel-f2.toml",
