@@ -130,3 +130,44 @@ fn forked_twin_continues_identically() {
     let same = twin.step(60.0, &Inputs::default()).unwrap();
     assert!(hotter.pan_sensor_c > same.pan_sensor_c + 5.0);
 }
+
+/// Goal: a twin started from a given, non-uniform temperature field (e.g. a measured one) keeps
+/// its energy bookkeeping: in a closed system the enthalpy stays constant as the field evens out.
+#[test]
+fn a_set_temperature_field_evens_out_conserving_energy() {
+    let mut scene = common::shipped("bench/b2-f2.toml");
+    scene.air.h_w_m2k = 0.0;
+    scene.hob.as_mut().unwrap().max_power_w = 0.0;
+    let mut twin = Twin::new(scene).unwrap();
+    twin.place_product().unwrap();
+    let nodes = twin.model().mesh.nodes.clone();
+    // Hot bottom, cold top: 300 K + 60 K·(1 − z/H) in the product, 380 K in the pan.
+    let field: Vec<f64> = nodes
+        .iter()
+        .map(|&[_, z]| {
+            if z < 0.0 {
+                380.0
+            } else {
+                300.0 + 60.0 * (1.0 - z / 0.02)
+            }
+        })
+        .collect();
+    twin.set_temperatures(&field).unwrap();
+    assert!(
+        twin.set_temperatures(&field[1..]).is_err(),
+        "a field of the wrong length is refused"
+    );
+    let spread = |t: &Twin| {
+        let s = twin_field(t);
+        s.iter().cloned().fold(f64::NEG_INFINITY, f64::max) - s.iter().cloned().fold(f64::INFINITY, f64::min)
+    };
+    let before = spread(&twin);
+    twin.step(1200.0, &Inputs::default()).unwrap();
+    let b = twin.energy_balance();
+    assert!((b.stored_pan_j + b.stored_product_j).abs() < 1e-9 * b.stored_product_j.abs().max(1.0));
+    assert!(spread(&twin) < 0.5 * before, "the field must even out");
+}
+
+fn twin_field(t: &Twin) -> Vec<f64> {
+    t.snapshot().iter().map(|n| n.temperature_c).collect()
+}
