@@ -105,6 +105,8 @@ pub struct Simulation {
     pub steps: usize,
     pub unknowns: usize,
     pub newton_iterations: usize,
+    /// All solver counters (retried steps, positivity restarts, factorisations).
+    pub solver: crate::twin::SolverStats,
     /// Time from switch-on to placement (s).
     pub preheat_s: f64,
     pub energy_balance: EnergyBalance,
@@ -145,6 +147,7 @@ pub fn simulate(scene: &Scene, mut progress: impl FnMut(f64)) -> Result<Simulati
         steps: stats.steps,
         unknowns: twin.model().unknowns(),
         newton_iterations: stats.newton_iterations,
+        solver: stats,
         preheat_s,
         energy_balance: twin.energy_balance(),
         water_balance: twin.model().scene.moisture.is_some().then(|| twin.water_balance()),
@@ -198,6 +201,7 @@ pub struct Summary<'a> {
     pub steps: usize,
     pub unknowns: usize,
     pub newton_iterations: usize,
+    pub solver: crate::twin::SolverStats,
     pub preheat_s: f64,
     pub energy_balance: &'a EnergyBalance,
     pub water_balance: Option<&'a WaterBalance>,
@@ -219,6 +223,7 @@ impl<'a> Summary<'a> {
             steps: sim.steps,
             unknowns: sim.unknowns,
             newton_iterations: sim.newton_iterations,
+            solver: sim.solver,
             preheat_s: sim.preheat_s,
             energy_balance: &sim.energy_balance,
             water_balance: sim.water_balance.as_ref(),

@@ -129,7 +129,13 @@ pub struct SolverStats {
     pub retried_steps: usize,
     /// Steps redone with backward Euler because BDF2/Crank–Nicolson made water negative.
     pub positivity_restarts: usize,
+    /// Numeric factorisations of the Newton matrix (fewer than iterations: it is reused while
+    /// the iteration contracts).
+    pub factorizations: usize,
 }
+
+/// A factorisation is reused while each Newton update is at most this fraction of the previous.
+const JACOBIAN_REUSE_CONTRACTION: f64 = 0.2;
 
 /// Water below this (kg/m³) after a multistep step triggers a backward-Euler redo.
 const POSITIVITY_TOLERANCE_KG_M3: f64 = 1e-9;
@@ -1113,6 +1119,8 @@ impl Twin {
 
         let mut temps = std::mem::take(&mut self.work.candidate);
         let mut last_update = f64::INFINITY;
+        let mut previous_update = f64::INFINITY;
+        let mut factored = false;
         let mut worst = 0;
         let mut iterations = 0;
         let result = loop {
@@ -1141,11 +1149,22 @@ impl Twin {
                     break Err(e);
                 }
             } else {
-                if let Err(source) = self.work.solver.factorize(model.pattern.matrix(&self.work.values)) {
-                    break Err(TwinError::Solver {
-                        clock_s: s.clock_s + h,
-                        source,
-                    });
+                // Modified Newton: keep the factorisation while the updates contract fast enough.
+                // Only near convergence (updates within 100× the tolerance, contracting fast), where a
+                // slightly stale Jacobian cannot throw the iterate off; a slow step falls back to
+                // full Newton after a few iterations.
+                let contracting = last_update <= JACOBIAN_REUSE_CONTRACTION * previous_update
+                    && last_update <= 100.0 * time.newton_tolerance_k
+                    && iterations < 4;
+                if !(factored && contracting) {
+                    if let Err(source) = self.work.solver.factorize(model.pattern.matrix(&self.work.values)) {
+                        break Err(TwinError::Solver {
+                            clock_s: s.clock_s + h,
+                            source,
+                        });
+                    }
+                    factored = true;
+                    s.stats.factorizations += 1;
                 }
                 for r in self.work.residual.iter_mut() {
                     *r = -*r;
@@ -1163,6 +1182,7 @@ impl Twin {
                     *x -= factor * y;
                 }
             }
+            previous_update = last_update;
             last_update = 0.0;
             let apply = model.splitting.is_none();
             for (k, (t, d)) in temps.iter_mut().zip(&self.work.residual).enumerate() {
