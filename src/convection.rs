@@ -1,7 +1,7 @@
 //! Convection to the surrounding air on exposed faces, q = h (T − T_amb) outward (Eq. 27).
 
 use crate::boundary::surface_flux_face;
-pub use crate::boundary::FaceTerms;
+use crate::boundary::FaceTerms;
 
 /// Convective loss through a 3-node face with nodal temperatures `temps` (K).
 pub fn convection_face(coords: &[[f64; 2]; 3], temps: &[f64; 3], h_w_m2k: f64, ambient_k: f64) -> FaceTerms<3> {

@@ -184,7 +184,8 @@ impl Block {
     }
 }
 
-fn with_midpoints(breaks: &[f64]) -> Vec<f64> {
+/// The node coordinates along one direction of a Q9 block: the element breaks and their midpoints.
+pub fn with_midpoints(breaks: &[f64]) -> Vec<f64> {
     let mut out = Vec::with_capacity(2 * breaks.len() - 1);
     for w in breaks.windows(2) {
         out.push(w[0]);

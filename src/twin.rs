@@ -20,7 +20,7 @@ use crate::evaporation::{evaporation_face, EvaporationLaw};
 use crate::heat::{element_heat, element_volume_weights, ElementHeat, HeatKernel};
 use crate::hob::FryingSensorControl;
 use crate::material::{water, water_enthalpy, Material, ZERO_CELSIUS_K};
-use crate::mesh::{Body, FaceKind, Geometry, Mesh, PanGeometry};
+use crate::mesh::{with_midpoints, Body, FaceKind, Geometry, Mesh, PanGeometry};
 use crate::moisture::{
     link_flux, saturated_vapour_density, smooth_ramp, water_outflow_face, BoilingLaw, MoistureLaw, WaterGrid,
 };
@@ -425,19 +425,8 @@ impl Model {
 
         // The water's finite volumes and, for each, the FE energy rows its enthalpy is spread over.
         let water_grid = scene.moisture.as_ref().map(|_| {
-            let lattice = |breaks: &[f64]| {
-                let mut x = Vec::with_capacity(2 * breaks.len() - 1);
-                for w in breaks.windows(2) {
-                    x.push(w[0]);
-                    x.push(0.5 * (w[0] + w[1]));
-                }
-                x.push(*breaks.last().expect("at least one element"));
-                x
-            };
-            WaterGrid::new(
-                lattice(&mesh.product_block.r_breaks),
-                lattice(&mesh.product_block.z_breaks),
-            )
+            let block = &mesh.product_block;
+            WaterGrid::new(with_midpoints(&block.r_breaks), with_midpoints(&block.z_breaks))
         });
         let cell_weights: Vec<Vec<(usize, f64)>> = water_grid.as_ref().map_or(Vec::new(), |g| {
             (0..g.volume_m3.len())
@@ -803,14 +792,8 @@ impl StepWeights {
     };
 
     fn choose(integrator: Integrator, steps_since_restart: usize, ratio: f64) -> StepWeights {
-        const BACKWARD_EULER: StepWeights = StepWeights {
-            a0: 1.0,
-            a1: -1.0,
-            a2: 0.0,
-            theta: 1.0,
-        };
         match integrator {
-            Integrator::BackwardEuler => BACKWARD_EULER,
+            Integrator::BackwardEuler => Self::BACKWARD_EULER,
             Integrator::Bdf2 if steps_since_restart >= 1 => {
                 let w = ratio;
                 StepWeights {
@@ -826,7 +809,7 @@ impl StepWeights {
                 a2: 0.0,
                 theta: 0.5,
             },
-            _ => BACKWARD_EULER,
+            _ => Self::BACKWARD_EULER,
         }
     }
 }
