@@ -358,6 +358,88 @@ pub fn calibrate(config: &CalibrationConfig, scene: &Scene, mut log: impl FnMut(
     }
 }
 
+/// One parameter swept across its whole range with the others held at the best point.
+#[derive(Debug, Clone, Serialize)]
+pub struct ParameterProfile {
+    pub key: String,
+    /// (parameter value, target outputs or None where the simulation failed).
+    pub points: Vec<(f64, Option<Vec<f64>>)>,
+}
+
+/// Sweeps every parameter over `points` evenly spaced values of its range (on the log scale where
+/// the range is logarithmic), the others at `result`'s best point: what a band needs that no value
+/// in range gives. `log` receives a line per simulation.
+pub fn profile(
+    config: &CalibrationConfig,
+    scene: &Scene,
+    result: &Calibration,
+    points: usize,
+    mut log: impl FnMut(&str),
+) -> Vec<ParameterProfile> {
+    let mut problem = Problem {
+        scene,
+        config,
+        evaluations: 0,
+    };
+    let best: Vec<f64> = (0..config.parameters.len())
+        .map(|i| problem.unit(i, result.parameters[i].1))
+        .collect();
+    let points = points.max(2);
+    (0..config.parameters.len())
+        .map(|i| {
+            let key = config.parameters[i].key.clone();
+            let points = (0..points)
+                .map(|k| {
+                    let mut x = best.clone();
+                    x[i] = k as f64 / (points - 1) as f64;
+                    let value = problem.value(i, x[i]);
+                    log(&format!("  profile {key} = {value:.4e}"));
+                    (value, problem.outputs(&x))
+                })
+                .collect();
+            ParameterProfile { key, points }
+        })
+        .collect()
+}
+
+/// The profiles as Markdown: one table per parameter, a row per value, a column per target, with
+/// the values inside their band marked.
+pub fn profile_report(config: &CalibrationConfig, profiles: &[ParameterProfile]) -> String {
+    let mut s = String::from(
+        "Profiles: each parameter across its whole range, the others at the best point \
+         (✓ = inside the target's band).\n",
+    );
+    for p in profiles {
+        s.push_str(&format!("\n| `{}` |", p.key));
+        for t in &config.targets {
+            s.push_str(&format!(" {} |", t.output));
+        }
+        s.push_str("\n|---|");
+        for _ in &config.targets {
+            s.push_str("---|");
+        }
+        s.push('\n');
+        for (value, outputs) in &p.points {
+            s.push_str(&format!("| {value:.4e} |"));
+            match outputs {
+                Some(out) => {
+                    for (v, t) in out.iter().zip(&config.targets) {
+                        let ok = (v - t.value).abs() <= t.tolerance;
+                        s.push_str(&format!(" {v:.3}{} |", if ok { " ✓" } else { "" }));
+                    }
+                }
+                None => {
+                    for _ in &config.targets {
+                        s.push_str(" failed |");
+                    }
+                }
+            }
+            s.push('\n');
+        }
+    }
+    s
+}
+
 /// The calibration as a Markdown report.
 pub fn report(config: &CalibrationConfig, result: &Calibration) -> String {
     let mut s = String::from("| parameter | value | range | why |\n|---|---|---|---|\n");

@@ -85,6 +85,10 @@ struct CalibrateArgs {
     /// Override the file's largest number of simulations.
     #[arg(long)]
     max_evaluations: Option<usize>,
+    /// After the fit, sweep each parameter over this many values of its whole range (the others
+    /// at the best point) and report every target: shows which bands no value in range reaches.
+    #[arg(long, default_value_t = 0)]
+    profile: usize,
 }
 
 /// Numerical settings that override the scene's.
@@ -336,7 +340,17 @@ fn run_calibrate(args: CalibrateArgs) -> Result<()> {
         config.max_evaluations
     );
     let result = hobtwin::calibrate::calibrate(&config, &scene, |line| eprintln!("{line}"));
-    let report = hobtwin::calibrate::report(&config, &result);
+    let mut report = hobtwin::calibrate::report(&config, &result);
+    if args.profile > 0 {
+        eprintln!(
+            "profiles: {} parameters x {} values",
+            config.parameters.len(),
+            args.profile.max(2)
+        );
+        let profiles = hobtwin::calibrate::profile(&config, &scene, &result, args.profile, |line| eprintln!("{line}"));
+        report.push('\n');
+        report.push_str(&hobtwin::calibrate::profile_report(&config, &profiles));
+    }
     emit(&format!(
         "#### Calibration of {} ({})\n\n{report}",
         scene.name,

@@ -43,6 +43,35 @@ pub struct Scene {
     pub mesh: MeshConfig,
     #[serde(default)]
     pub time: TimeConfig,
+    /// Where the product's thermocouples sit.
+    #[serde(default)]
+    pub probes: ProbeConfig,
+}
+
+/// Positions of the product's thermocouples on the axis (Sect. 3.5). The paper's fit allowed for
+/// ±1 mm of uncertainty in them (Sect. 5.2.1), so they are scene values, not constants.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ProbeConfig {
+    /// Height of the core thermocouple above the product's bottom (m); default: mid-height.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub core_height_m: Option<f64>,
+    /// Height of the near-contact thermocouple above the product's bottom (m); default 2 mm.
+    #[serde(default = "two_mm")]
+    pub near_contact_height_m: f64,
+}
+
+fn two_mm() -> f64 {
+    0.002
+}
+
+impl Default for ProbeConfig {
+    fn default() -> Self {
+        ProbeConfig {
+            core_height_m: None,
+            near_contact_height_m: two_mm(),
+        }
+    }
 }
 
 fn default_output_interval_s() -> f64 {
@@ -504,6 +533,15 @@ impl Scene {
             c.non_negative("evaporation.water_layer_thickness_m", e.water_layer_thickness_m);
             c.positive("evaporation.latent_heat_j_kg", e.latent_heat_j_kg);
         }
+        if let Some(z) = self.probes.core_height_m {
+            c.range("probes.core_height_m", z, 0.0, p.height_m);
+        }
+        c.range(
+            "probes.near_contact_height_m",
+            self.probes.near_contact_height_m,
+            0.0,
+            p.height_m,
+        );
         if let Some(m) = &self.moisture {
             c.positive("moisture.diffusivity_m2_s", m.diffusivity_m2_s);
             c.non_negative("moisture.drip_coefficient_m_s", m.drip_coefficient_m_s);
@@ -585,6 +623,11 @@ impl Scene {
             s.time.first_step_s /= factor;
         }
         s
+    }
+
+    /// Height of the core thermocouple above the product's bottom (m).
+    pub fn core_probe_height_m(&self) -> f64 {
+        self.probes.core_height_m.unwrap_or(self.product.height_m / 2.0)
     }
 
     /// Product initial temperature (K).

@@ -28,9 +28,6 @@ use crate::quadrature::{tensor_points, GAUSS_3};
 use crate::scene::{Coupling, Integrator, PanConfig, Scene};
 use crate::solver::{LinearSolverKind, SolverError, SparseSolver, SymbolicFactorization};
 
-/// Height of the near-contact probe above the product's bottom (m), Sect. 3.5.
-pub const Z2MM_PROBE_HEIGHT_M: f64 = 0.002;
-
 /// Why the twin could not be built or advanced.
 #[derive(Debug, thiserror::Error)]
 pub enum TwinError {
@@ -665,8 +662,8 @@ impl Model {
                 shape: q9_shape(xi, eta),
             }
         };
-        let core = probe(0.0, scene.product.height_m / 2.0);
-        let z2mm = probe(0.0, Z2MM_PROBE_HEIGHT_M.min(scene.product.height_m));
+        let core = probe(0.0, scene.core_probe_height_m());
+        let z2mm = probe(0.0, scene.probes.near_contact_height_m);
         let mut top = vec![0.0; n];
         for f in mesh.faces.iter().filter(|f| f.kind == FaceKind::ProductTop) {
             let coords = mesh.edge_coords(&f.nodes);

@@ -120,3 +120,35 @@ fn twin_refuses_bad_step_inputs_without_panicking() {
     // The twin still works after refusing.
     assert!(twin.step(1.0, &Inputs::default()).is_ok());
 }
+
+#[test]
+fn probe_outside_the_product_is_refused() {
+    let text = burger_text().replace("core_height_m = 9.0015e-3", "core_height_m = 0.025");
+    let msg = refused(&text);
+    assert!(
+        msg.contains("probes.core_height_m") && msg.contains("between 0 and 0.02"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn core_probe_reads_the_field_at_its_height() {
+    // Heated from below, the product is hotter nearer the pan: a probe 1 mm lower reads hotter, and
+    // one placed at 2 mm reads what the near-contact probe reads.
+    let core_at = |height: &str| {
+        let text = common::constant_product_scene(
+            200.0,
+            5.0,
+            &format!("[probes]\ncore_height_m = {height}\nnear_contact_height_m = 0.002"),
+        )
+        .replace("duration_s = 300.0", "duration_s = 60.0");
+        let sim = hobtwin::simulate::simulate(&common::parse(&text), |_| {}).unwrap();
+        let last = *sim.rows.last().unwrap();
+        (last.core_c, last.z2mm_c)
+    };
+    let (mid, _) = core_at("0.010");
+    let (lower, _) = core_at("0.009");
+    let (at_two_mm, z2mm) = core_at("0.002");
+    assert!(lower > mid + 0.01, "9 mm {lower} °C vs 10 mm {mid} °C");
+    assert!((at_two_mm - z2mm).abs() < 1e-9, "{at_two_mm} vs {z2mm}");
+}
