@@ -24,6 +24,9 @@ pub struct Level {
     /// Largest |Δ| over all rows against the finest level of the water outputs (percentage
     /// points): weight loss, lower, central and upper moisture; NaN without the moisture model.
     pub water_error_vs_finest_pct: [f64; 4],
+    /// Largest |Δ| of the top-area shrinkage against the finest level (points); NaN without
+    /// mechanics.
+    pub shrinkage_error_vs_finest_pct: f64,
     pub energy_residual_fraction: f64,
     pub rows: Vec<Row>,
 }
@@ -130,6 +133,12 @@ pub fn refinement_study(
             wall_median_s: *wall,
             error_vs_finest_c: max_probe_difference(&sim.rows, &finest),
             water_error_vs_finest_pct: max_water_difference(&sim.rows, &finest),
+            shrinkage_error_vs_finest_pct: sim
+                .rows
+                .iter()
+                .zip(&finest)
+                .map(|(a, b)| (a.shrinkage_pct - b.shrinkage_pct).abs())
+                .fold(0.0, f64::max),
             change_to_next_c: runs
                 .get(k + 1)
                 .map(|next| max_probe_difference(&sim.rows, &next.1.rows)),
@@ -175,14 +184,45 @@ pub fn markdown_table(study: &Study) -> String {
         .iter()
         .any(|l| l.water_error_vs_finest_pct.iter().all(|e| e.is_finite()))
     {
-        s.push_str("\n| level | weight loss err (pts) | lower moisture err (pts) | central (pts) | upper (pts) |\n|---|---|---|---|---|\n");
+        s.push_str("\n| level | weight loss err (pts) | lower moisture err (pts) | central (pts) | upper (pts) | shrinkage err (pts) |\n|---|---|---|---|---|---|\n");
         for l in &study.levels {
             let w = l.water_error_vs_finest_pct;
             s.push_str(&format!(
-                "| ×{} | {:.4} | {:.4} | {:.4} | {:.4} |\n",
-                l.factor, w[0], w[1], w[2], w[3]
+                "| ×{} | {:.4} | {:.4} | {:.4} | {:.4} | {:.4} |\n",
+                l.factor, w[0], w[1], w[2], w[3], l.shrinkage_error_vs_finest_pct
             ));
         }
     }
     s
+}
+
+/// What the shrinkage mechanics costs: median wall times of `repeats` whole cooks of `scene` with
+/// and without its `[mechanics]`, run alternately so that machine noise hits both alike.
+#[derive(Debug, Clone, Copy)]
+pub struct MechanicsCost {
+    pub with_s: f64,
+    pub without_s: f64,
+    /// Equilibrium solves and Newton iterations of one cook.
+    pub solves: usize,
+    pub iterations: usize,
+}
+
+pub fn mechanics_cost(scene: &Scene, repeats: usize) -> Result<MechanicsCost, TwinError> {
+    let mut rigid = scene.clone();
+    rigid.mechanics = None;
+    let (mut with, mut without) = (Vec::new(), Vec::new());
+    let mut stats = Default::default();
+    for _ in 0..repeats.max(1) {
+        let sim = simulate(scene, |_| {})?;
+        with.push(sim.wall_time_s);
+        stats = sim.solver;
+        without.push(simulate(&rigid, |_| {})?.wall_time_s);
+    }
+    let stats: crate::twin::SolverStats = stats;
+    Ok(MechanicsCost {
+        with_s: median(&mut with),
+        without_s: median(&mut without),
+        solves: stats.mechanics_solves,
+        iterations: stats.mechanics_iterations,
+    })
 }

@@ -47,9 +47,15 @@ pub struct HeatKernel {
 /// Evaluates the element terms at nodal temperatures `temps` (K) and water concentrations `water`
 /// (kg/m³). `capacity_coefficient` multiplies the storage Jacobian, `flux_coefficient` the
 /// conduction Jacobian (the vectors are returned unscaled).
+///
+/// Storage is integrated over the reference element `coords` (enthalpy per reference volume: the
+/// mass it holds moves with it), conduction over `conduction_coords`, the element where it is now:
+/// ∫_ω k ∇ₓT·∇ₓN dv equals the total-Lagrangian ∫_Ω k J C⁻¹∇T·∇N dV of a deformed product. For a
+/// rigid body both are the same.
 #[allow(clippy::too_many_arguments)] // the kernel's inputs are all distinct physical quantities
 pub fn element_heat(
     coords: &[[f64; 2]; 9],
+    conduction_coords: &[[f64; 2]; 9],
     temps: &[f64; 9],
     water: &[f64; 9],
     material: &Material,
@@ -62,15 +68,26 @@ pub fn element_heat(
     out.conduction.fill(0.0);
     out.jacobian.fill(0.0);
     let exact = if kernel.exact_jacobian { 1.0 } else { 0.0 };
+    let deformed = conduction_coords != coords;
     for (xi, eta, w) in tensor_points(GAUSS_3) {
         let p = q9_point(coords, xi, eta)?;
         let dv = axisymmetric_measure(p.r, p.det_jacobian, w);
+        let pc = if deformed {
+            q9_point(conduction_coords, xi, eta)?
+        } else {
+            p
+        };
+        let dvc = if deformed {
+            axisymmetric_measure(pc.r, pc.det_jacobian, w)
+        } else {
+            dv
+        };
         let (mut t, mut cw, mut gr, mut gz) = (0.0, 0.0, 0.0, 0.0);
         for a in 0..9 {
             t += p.shape[a] * temps[a];
             cw += p.shape[a] * water[a];
-            gr += p.gradient[a][0] * temps[a];
-            gz += p.gradient[a][1] * temps[a];
+            gr += pc.gradient[a][0] * temps[a];
+            gz += pc.gradient[a][1] * temps[a];
         }
         let s = material.state(t, cw);
         let (enthalpy, capacity) = if kernel.water_enthalpy {
@@ -80,16 +97,16 @@ pub fn element_heat(
             (s.enthalpy_j_m3 - cw * hw, s.heat_capacity_j_m3k - cw * cpw)
         };
         let cap = capacity_coefficient * capacity * dv;
-        let k = flux_coefficient * s.conductivity_w_mk * dv;
-        let dk_dt = exact * flux_coefficient * s.conductivity_slope_w_mk2 * dv;
-        let dk_dc = exact * flux_coefficient * s.conductivity_water_slope * dv;
+        let k = flux_coefficient * s.conductivity_w_mk * dvc;
+        let dk_dt = exact * flux_coefficient * s.conductivity_slope_w_mk2 * dvc;
+        let dk_dc = exact * flux_coefficient * s.conductivity_water_slope * dvc;
         for i in 0..9 {
-            let (ni, gi) = (p.shape[i], p.gradient[i]);
+            let (ni, gi) = (p.shape[i], pc.gradient[i]);
             let grad_t_dot_gi = gr * gi[0] + gz * gi[1];
             out.enthalpy_moment[i] += enthalpy * ni * dv;
-            out.conduction[i] += s.conductivity_w_mk * grad_t_dot_gi * dv;
+            out.conduction[i] += s.conductivity_w_mk * grad_t_dot_gi * dvc;
             for j in 0..9 {
-                let (nj, gj) = (p.shape[j], p.gradient[j]);
+                let (nj, gj) = (p.shape[j], pc.gradient[j]);
                 out.jacobian[(i, j)] +=
                     cap * ni * nj + k * (gi[0] * gj[0] + gi[1] * gj[1]) + dk_dt * nj * grad_t_dot_gi;
                 out.jacobian[(i, 9 + j)] += dk_dc * nj * grad_t_dot_gi;
@@ -161,7 +178,18 @@ mod tests {
         let water = [0.75 * 997.2; 9];
         let (ch, cf) = (3.0, 0.7);
         let mut base = ElementHeat::default();
-        element_heat(&coords(), &temps, &water, &material, ch, cf, EXACT, &mut base).unwrap();
+        element_heat(
+            &coords(),
+            &coords(),
+            &temps,
+            &water,
+            &material,
+            ch,
+            cf,
+            EXACT,
+            &mut base,
+        )
+        .unwrap();
         let residual = |e: &ElementHeat| ch * e.enthalpy_moment + cf * e.conduction;
         let h = 1e-4;
         for j in 0..9 {
@@ -169,8 +197,8 @@ mod tests {
             tp[j] += h;
             tm[j] -= h;
             let (mut ep, mut em) = (ElementHeat::default(), ElementHeat::default());
-            element_heat(&coords(), &tp, &water, &material, ch, cf, EXACT, &mut ep).unwrap();
-            element_heat(&coords(), &tm, &water, &material, ch, cf, EXACT, &mut em).unwrap();
+            element_heat(&coords(), &coords(), &tp, &water, &material, ch, cf, EXACT, &mut ep).unwrap();
+            element_heat(&coords(), &coords(), &tm, &water, &material, ch, cf, EXACT, &mut em).unwrap();
             let fd = (residual(&ep) - residual(&em)) / (2.0 * h);
             for i in 0..9 {
                 // FD noise scales with the column's largest entry.
@@ -200,7 +228,7 @@ mod tests {
         let water: [f64; 9] = std::array::from_fn(|a| 600.0 + 20.0 * a as f64);
         let eval = |t: &[f64; 9], c: &[f64; 9]| {
             let mut e = ElementHeat::default();
-            element_heat(&coords(), t, c, &material, 2.0, 0.8, kernel, &mut e).unwrap();
+            element_heat(&coords(), &coords(), t, c, &material, 2.0, 0.8, kernel, &mut e).unwrap();
             e
         };
         let base = eval(&temps, &water);
@@ -229,8 +257,63 @@ mod tests {
             dry_density_kg_m3: 17.0,
         };
         let mut e = ElementHeat::default();
-        element_heat(&coords(), &[350.0; 9], &[980.0; 9], &material, 1.0, 1.0, EXACT, &mut e).unwrap();
+        element_heat(
+            &coords(),
+            &coords(),
+            &[350.0; 9],
+            &[980.0; 9],
+            &material,
+            1.0,
+            1.0,
+            EXACT,
+            &mut e,
+        )
+        .unwrap();
         // Round-off only: Σ_a ∇N_a = 0 exactly, so k ∇T·∇N_i is of order ε·k·T/h·volume.
         assert!(e.conduction.abs().max() < 1e-12, "{}", e.conduction.abs().max());
+    }
+
+    #[test]
+    fn conduction_on_a_scaled_element_is_the_pulled_back_conduction() {
+        // Scaling the element about the axis by θ gives F = θ I, J C⁻¹ = θ I: the conduction
+        // vector is θ times the reference one, and storage does not change.
+        let material = Material::Meat {
+            dry_density_kg_m3: 0.25 * 1330.0,
+            conductivity_g: 0.0,
+        };
+        let temps = [300.0, 310.0, 320.0, 305.0, 315.0, 325.0, 311.0, 321.0, 331.0];
+        let water = [740.0; 9];
+        let theta = 0.87;
+        let scaled = coords().map(|[r, z]| [theta * r, theta * z]);
+        let (mut reference, mut deformed) = (ElementHeat::default(), ElementHeat::default());
+        element_heat(
+            &coords(),
+            &coords(),
+            &temps,
+            &water,
+            &material,
+            1.0,
+            1.0,
+            EXACT,
+            &mut reference,
+        )
+        .unwrap();
+        element_heat(
+            &coords(),
+            &scaled,
+            &temps,
+            &water,
+            &material,
+            1.0,
+            1.0,
+            EXACT,
+            &mut deformed,
+        )
+        .unwrap();
+        for i in 0..9 {
+            let expected = theta * reference.conduction[i];
+            assert!((deformed.conduction[i] - expected).abs() < 1e-12 * reference.conduction.amax());
+            assert_eq!(deformed.enthalpy_moment[i], reference.enthalpy_moment[i]);
+        }
     }
 }

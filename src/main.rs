@@ -311,6 +311,25 @@ fn run_bench(
             tables.push_str(&table);
             tables.push('\n');
         }
+        if scene.mechanics.is_some() {
+            eprintln!(
+                "bench {}: with and without mechanics, {repeats} repeats each",
+                path.display()
+            );
+            let cost = hobtwin::bench::mechanics_cost(&scene, repeats)?;
+            let table = format!(
+                "| {} at ×1 | with mechanics (median, s) | without (median, s) | ratio | mechanics solves | Newton its |\n|---|---|---|---|---|---|\n| | {:.4} | {:.4} | {:.3} | {} | {} |\n",
+                scene.name,
+                cost.with_s,
+                cost.without_s,
+                cost.with_s / cost.without_s,
+                cost.solves,
+                cost.iterations
+            );
+            emit(&format!("{table}\n"))?;
+            tables.push_str(&table);
+            tables.push('\n');
+        }
     }
     if let Some(path) = markdown {
         std::fs::write(&path, tables).with_context(|| format!("writing {}", path.display()))?;

@@ -39,6 +39,10 @@ pub struct Scene {
     /// with the water content held at its initial value.
     #[serde(default)]
     pub moisture: Option<MoistureConfig>,
+    /// Shrinkage of the solid (Eqs. 2–12, 33); absent means a rigid product (the gel, whose
+    /// shrinkage the paper does not model, Sect. 5.2.3).
+    #[serde(default)]
+    pub mechanics: Option<MechanicsConfig>,
     #[serde(default)]
     pub mesh: MeshConfig,
     #[serde(default)]
@@ -46,6 +50,43 @@ pub struct Scene {
     /// Where the product's thermocouples sit.
     #[serde(default)]
     pub probes: ProbeConfig,
+}
+
+/// The burger's shrinking solid: a nearly incompressible neo-Hookean matrix (Eq. 9) with the
+/// growth F_w F_p = J_M^{1/3} λ(T) I (Eqs. 2–6).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MechanicsConfig {
+    /// K, bulk modulus of Eq. 9 (Pa); the paper does not give it (docs/model.md).
+    pub bulk_modulus_pa: f64,
+    /// λ_s, the stretch of fully denatured protein of Eq. 6 (–), Table 1: 0.8 (fitted there).
+    pub protein_full_stretch: f64,
+    /// A constant shear modulus G′ (Pa) instead of the beef fit of Eq. 33.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shear_modulus_pa: Option<f64>,
+    /// Newton converges when the largest displacement update is below this (m).
+    #[serde(default = "mechanics_tolerance")]
+    pub newton_tolerance_m: f64,
+    /// Simulated time between equilibrium solves (s): the solid is quasi-static and hyperelastic,
+    /// so a solve depends only on the fields at that moment; between solves the shape is the last one.
+    #[serde(default = "mechanics_interval")]
+    pub update_interval_s: f64,
+    /// Heat and water see the deformed product (conduction, diffusion and boundary areas on the
+    /// current shape); false keeps them on the undeformed one (one-way coupling, for comparison).
+    #[serde(default = "yes")]
+    pub deformed_transport: bool,
+}
+
+fn yes() -> bool {
+    true
+}
+
+fn mechanics_tolerance() -> f64 {
+    1e-8
+}
+
+fn mechanics_interval() -> f64 {
+    5.0
 }
 
 /// Positions of the product's thermocouples on the axis (Sect. 3.5). The paper's fit allowed for
@@ -532,6 +573,25 @@ impl Scene {
             c.non_negative("evaporation.rate_constant_per_s", e.rate_constant_per_s);
             c.non_negative("evaporation.water_layer_thickness_m", e.water_layer_thickness_m);
             c.positive("evaporation.latent_heat_j_kg", e.latent_heat_j_kg);
+        }
+        if let Some(m) = &self.mechanics {
+            c.positive("mechanics.bulk_modulus_pa", m.bulk_modulus_pa);
+            if m.protein_full_stretch.is_finite() && !(m.protein_full_stretch > 0.0 && m.protein_full_stretch <= 1.0) {
+                c.fail(
+                    "mechanics.protein_full_stretch",
+                    format!(
+                        "must be in (0, 1] (got {}): λ_s is a shortening stretch",
+                        m.protein_full_stretch
+                    ),
+                );
+            } else {
+                c.positive("mechanics.protein_full_stretch", m.protein_full_stretch);
+            }
+            if let Some(g) = m.shear_modulus_pa {
+                c.positive("mechanics.shear_modulus_pa", g);
+            }
+            c.positive("mechanics.newton_tolerance_m", m.newton_tolerance_m);
+            c.positive("mechanics.update_interval_s", m.update_interval_s);
         }
         if let Some(z) = self.probes.core_height_m {
             c.range("probes.core_height_m", z, 0.0, p.height_m);

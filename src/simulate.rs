@@ -67,7 +67,7 @@ impl Row {
             weight_loss_pct: o.weight_loss_pct,
             evap_loss_pct: o.evap_loss_pct,
             drip_loss_pct: o.drip_loss_pct,
-            shrinkage_pct: f64::NAN,
+            shrinkage_pct: o.shrinkage_pct,
             moisture_lower_pct: o.moisture_lower_pct,
             moisture_center_pct: o.moisture_center_pct,
             moisture_upper_pct: o.moisture_upper_pct,
@@ -112,6 +112,8 @@ pub struct Simulation {
     pub energy_balance: EnergyBalance,
     /// Present when the scene models moisture.
     pub water_balance: Option<WaterBalance>,
+    /// The deformed shape at the end; present when the scene models the mechanics.
+    pub shape: Option<crate::mechanics::Shape>,
     /// The nodal fields at the end.
     #[serde(skip)]
     pub final_fields: Vec<NodeSample>,
@@ -151,13 +153,18 @@ pub fn simulate(scene: &Scene, mut progress: impl FnMut(f64)) -> Result<Simulati
         preheat_s,
         energy_balance: twin.energy_balance(),
         water_balance: twin.model().scene.moisture.is_some().then(|| twin.water_balance()),
+        shape: twin.state().shape,
         final_fields: twin.snapshot(),
     })
 }
 
-/// Writes a field snapshot as CSV: `body, r_m, z_m, temperature_c, water_kg_m3`.
+/// Writes a field snapshot as CSV: `body, r_m, z_m, temperature_c, water_kg_m3, displacement_r_m,
+/// displacement_z_m` (reference positions; the displacement is 0 in the pan and without mechanics).
 pub fn write_fields_csv(fields: &[NodeSample], out: &mut impl Write) -> std::io::Result<()> {
-    writeln!(out, "body,r_m,z_m,temperature_c,water_kg_m3")?;
+    writeln!(
+        out,
+        "body,r_m,z_m,temperature_c,water_kg_m3,displacement_r_m,displacement_z_m"
+    )?;
     for f in fields {
         let body = match f.body {
             crate::mesh::Body::Pan => "pan",
@@ -165,11 +172,13 @@ pub fn write_fields_csv(fields: &[NodeSample], out: &mut impl Write) -> std::io:
         };
         writeln!(
             out,
-            "{body},{:.6e},{:.6e},{},{}",
+            "{body},{:.6e},{:.6e},{},{},{:.6e},{:.6e}",
             f.r_m,
             f.z_m,
             format_number(f.temperature_c),
-            format_number(f.water_kg_m3)
+            format_number(f.water_kg_m3),
+            f.displacement_r_m,
+            f.displacement_z_m
         )?;
     }
     Ok(())
@@ -205,6 +214,8 @@ pub struct Summary<'a> {
     pub preheat_s: f64,
     pub energy_balance: &'a EnergyBalance,
     pub water_balance: Option<&'a WaterBalance>,
+    /// Top radius, largest radius, mean thickness (m), volume ratio and smallest det F.
+    pub shape: Option<crate::mechanics::Shape>,
     pub scene: &'a Scene,
 }
 
@@ -227,6 +238,7 @@ impl<'a> Summary<'a> {
             preheat_s: sim.preheat_s,
             energy_balance: &sim.energy_balance,
             water_balance: sim.water_balance.as_ref(),
+            shape: sim.shape,
             scene,
         }
     }

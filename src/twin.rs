@@ -20,12 +20,16 @@ use crate::evaporation::{evaporation_face, EvaporationLaw};
 use crate::heat::{element_heat, element_volume_weights, ElementHeat, HeatKernel};
 use crate::hob::FryingSensorControl;
 use crate::material::{water, water_enthalpy, Material, ZERO_CELSIUS_K};
+use crate::mechanics::{
+    pulled_back_diagonal, MechanicsError, NewtonSettings, Shape, ShearModulus, SolidLaw, SolidModel, SolidWork,
+};
 use crate::mesh::{with_midpoints, Body, FaceKind, Geometry, Mesh, PanGeometry};
 use crate::moisture::{
-    link_flux, saturated_vapour_density, smooth_ramp, water_outflow_face, BoilingLaw, MoistureLaw, WaterGrid,
+    link_flux, saturated_vapour_density, smooth_ramp, water_outflow_face, BoilingLaw, MoistureLaw, WaterGrid, WaterLink,
 };
 use crate::quadrature::{tensor_points, GAUSS_3};
 use crate::scene::{Coupling, Integrator, PanConfig, Scene};
+use crate::shrinkage::{growth_stretch, moisture_volume_ratio_with_vapour, ProteinShrinkage};
 use crate::solver::{LinearSolverKind, SolverError, SparseSolver, SymbolicFactorization};
 
 /// Why the twin could not be built or advanced.
@@ -52,6 +56,8 @@ pub enum TwinError {
     },
     #[error("linear solve failed at t = {clock_s:.3} s: {source}")]
     Solver { clock_s: f64, source: SolverError },
+    #[error("shrinkage mechanics failed at t = {clock_s:.3} s: {source}")]
+    Mechanics { clock_s: f64, source: MechanicsError },
     #[error("invalid input: {0}")]
     InvalidInput(String),
     #[error("the product is already placed")]
@@ -104,6 +110,12 @@ pub struct Outputs {
     pub moisture_upper_pct: f64,
     /// Water balance residual / initial water (–).
     pub water_residual_fraction: f64,
+    /// Reduction of the top face's area seen from above (%, Sect. 3.6); NaN without mechanics.
+    pub shrinkage_pct: f64,
+    /// Radius of the deformed top face (m); NaN without mechanics.
+    pub top_radius_m: f64,
+    /// Height of the deformed top face, averaged over its area (m); NaN without mechanics.
+    pub mean_thickness_m: f64,
 }
 
 /// One node of a field snapshot.
@@ -115,6 +127,9 @@ pub struct NodeSample {
     pub temperature_c: f64,
     /// Water concentration c_w (kg/m³); NaN in the pan.
     pub water_kg_m3: f64,
+    /// Displacement of a product node (m); 0 in the pan and without mechanics.
+    pub displacement_r_m: f64,
+    pub displacement_z_m: f64,
 }
 
 /// Counters of the numerical work done.
@@ -129,6 +144,14 @@ pub struct SolverStats {
     /// Numeric factorisations of the Newton matrix (fewer than iterations: it is reused while
     /// the iteration contracts).
     pub factorizations: usize,
+    /// Equilibrium solves of the shrinkage mechanics and their Newton iterations.
+    pub mechanics_solves: usize,
+    pub mechanics_iterations: usize,
+    /// Mechanics iterations whose tangent was indefinite (solved by LU).
+    pub mechanics_indefinite: usize,
+    /// Numeric factorisations of the mechanics tangent (fewer than iterations: reused while the
+    /// iteration contracts).
+    pub mechanics_factorizations: usize,
 }
 
 /// A factorisation is reused while each Newton update is at most this fraction of the previous.
@@ -208,6 +231,19 @@ pub struct Model {
     initial_water_kg_m3: f64,
     product_initial_mass_kg: f64,
     moisture: Option<MoistureModel>,
+    solid: Option<SolidPart>,
+}
+
+/// The shrinkage mechanics of a scene with `[mechanics]`.
+#[derive(Debug)]
+struct SolidPart {
+    model: Arc<SolidModel>,
+    law: SolidLaw,
+    shrinkage: ProteinShrinkage,
+    settings: NewtonSettings,
+    deformed_transport: bool,
+    /// Midpoint of each water link: (global element, ξ, η), where its transmissibility is pulled back.
+    link_points: Vec<(usize, f64, f64)>,
 }
 
 /// Height of the lower and upper moisture samples (m) and the sample radius (m), Sect. 3.7.
@@ -689,7 +725,40 @@ impl Model {
             }
             _ => None,
         };
+        let solid = match &scene.mechanics {
+            Some(m) => Some(SolidPart {
+                model: SolidModel::new(&mesh).map_err(|source| TwinError::Mechanics { clock_s: 0.0, source })?,
+                law: SolidLaw {
+                    bulk_pa: m.bulk_modulus_pa,
+                    shear: m.shear_modulus_pa.map_or(ShearModulus::Beef, ShearModulus::Constant),
+                },
+                shrinkage: ProteinShrinkage {
+                    full_stretch: m.protein_full_stretch,
+                },
+                settings: NewtonSettings {
+                    tolerance_m: m.newton_tolerance_m,
+                    reuse_tangent: true,
+                    ..NewtonSettings::default()
+                },
+                deformed_transport: m.deformed_transport,
+                link_points: moisture.as_ref().map_or(Vec::new(), |mm: &MoistureModel| {
+                    let first = mesh.product_nodes.start;
+                    mm.grid
+                        .links
+                        .iter()
+                        .map(|l| {
+                            let (a, b) = (mesh.nodes[first + l.a], mesh.nodes[first + l.b]);
+                            mesh.product_block
+                                .locate(0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1]))
+                                .expect("a link midpoint lies in the product")
+                        })
+                        .collect()
+                }),
+            }),
+            None => None,
+        };
         Ok(Model {
+            solid,
             splitting,
             product_initial_mass_kg: product_volume_m3 * product_material.density_kg_m3(initial_water_kg_m3),
             product_material,
@@ -839,6 +908,22 @@ pub struct TwinState {
     ledger_at_placement: EnergyLedger,
     product_enthalpy_at_placement_j: f64,
     pub stats: SolverStats,
+    /// Displacement (u_r, u_z) of every product node (m), with `[mechanics]`; else empty.
+    pub displacement_m: Vec<f64>,
+    /// The growth θ per product node at which `displacement_m` is in equilibrium.
+    solid_growth: Vec<f64>,
+    /// The deformed shape at the last equilibrium.
+    pub shape: Option<Shape>,
+    /// Clock time of the last equilibrium solve (s).
+    mechanics_clock_s: f64,
+    /// Current node positions (m) that conduction and the product's faces see; empty while the
+    /// product is undeformed or its transport is kept on the reference shape.
+    current_nodes: Vec<[f64; 2]>,
+    /// Pull-back factor (J C⁻¹)_dd of each water link's transmissibility; empty when undeformed.
+    link_scale: Vec<f64>,
+    /// Water that left each product control volume as vapour since switch-on, per reference volume
+    /// (kg/m³): it leaves gas-filled pores, which do not collapse (docs/model.md).
+    pub vaporised_kg_m3: Vec<f64>,
 }
 
 struct Workspace {
@@ -855,6 +940,10 @@ struct Workspace {
     power_column_solution: Vec<f64>,
     solver: SparseSolver,
     split: Option<SplitWork>,
+    solid: Option<SolidWork>,
+    /// Water leaving each control volume as vapour (boiling inside it, evaporation from its faces)
+    /// at the last assembly (kg/s).
+    vapour_rate_kg_s: Vec<f64>,
 }
 
 impl Workspace {
@@ -872,6 +961,8 @@ impl Workspace {
             power_column_active: false,
             power_column_solution: vec![0.0; n],
             solver: SparseSolver::new(model.symbolic.clone()),
+            solid: model.solid.as_ref().map(|sp| sp.model.work()),
+            vapour_rate_kg_s: vec![0.0; model.moisture.as_ref().map_or(0, |m| m.grid.volume_m3.len())],
             split: model.splitting.as_ref().map(|sp| SplitWork {
                 heat_rhs: vec![0.0; sp.heat_pattern.dimension()],
                 water_rhs: vec![0.0; sp.water_pattern.dimension()],
@@ -933,6 +1024,23 @@ impl Twin {
             ledger_at_placement: EnergyLedger::default(),
             product_enthalpy_at_placement_j: 0.0,
             stats: SolverStats::default(),
+            displacement_m: model
+                .solid
+                .as_ref()
+                .map_or(Vec::new(), |sp| vec![0.0; sp.model.displacement_len()]),
+            solid_growth: vec![
+                1.0;
+                if model.solid.is_some() {
+                    model.mesh.product_nodes.len()
+                } else {
+                    0
+                }
+            ],
+            shape: None,
+            mechanics_clock_s: f64::NEG_INFINITY,
+            current_nodes: Vec::new(),
+            link_scale: Vec::new(),
+            vaporised_kg_m3: vec![0.0; model.moisture.as_ref().map_or(0, |m| m.grid.volume_m3.len())],
         };
         let mut twin = Twin { model, state, work };
         twin.evaluate_current()
@@ -1043,6 +1151,16 @@ impl Twin {
                 Ok(()) => {
                     remaining -= h;
                     self.state.next_step_s = (h * time.step_growth).min(time.max_step_s);
+                    // The quasi-static solid follows every `update_interval_s` of simulated time.
+                    let interval = model
+                        .scene
+                        .mechanics
+                        .as_ref()
+                        .map_or(f64::INFINITY, |m| m.update_interval_s);
+                    let since = self.state.clock_s - self.state.mechanics_clock_s;
+                    if self.state.placed_at_s.is_some() && since >= interval * (1.0 - 1e-9) {
+                        self.update_mechanics()?;
+                    }
                 }
                 // A step Newton cannot converge is retried 4× shorter, down to a floor.
                 Err(TwinError::NotConverged { .. }) if h > MIN_RETRY_STEP_S => {
@@ -1057,6 +1175,7 @@ impl Twin {
                 Err(e) => return Err(e),
             }
         }
+
         Ok(self.outputs())
     }
 
@@ -1219,6 +1338,16 @@ impl Twin {
         };
         s.ledger.accumulate(&increment, 1.0);
         s.last_increment = increment;
+        if let Some(m) = &self.model.moisture {
+            for ((v, r), vol) in s
+                .vaporised_kg_m3
+                .iter_mut()
+                .zip(&self.work.vapour_rate_kg_s)
+                .zip(&m.grid.volume_m3)
+            {
+                *v += h * r / vol;
+            }
+        }
         s.rates = rates;
         s.clock_s += h;
         s.last_step_s = h;
@@ -1233,6 +1362,69 @@ impl Twin {
             (None, Some(t)) => t,
             (None, None) => f64::NAN,
         }
+    }
+
+    /// Brings the shrinkage mechanics to equilibrium with the current temperature and water
+    /// (quasi-static, Eqs. 7–8), continuing from the last equilibrium. Without `[mechanics]`, nothing.
+    fn update_mechanics(&mut self) -> Result<(), TwinError> {
+        let Some(sp) = &self.model.solid else {
+            return Ok(());
+        };
+        let mesh = &self.model.mesh;
+        let nodes = mesh.product_nodes.clone();
+        let first = nodes.start;
+        let phi0 = self.model.scene.product.water_volume_fraction;
+        let c0 = self.model.initial_water_kg_m3;
+        let temperature_k: Vec<f64> = nodes.clone().map(|n| self.state.unknowns[n]).collect();
+        let growth: Vec<f64> = nodes
+            .map(|n| {
+                // The water unknown is per reference volume (docs/model.md). Pores emptied by
+                // vapour keep their volume: only the liquid a cell lost shrinks it (Eq. 3).
+                let c = self.model.water_at(&self.state.unknowns, n);
+                let vaporised = self.state.vaporised_kg_m3.get(n - first).copied().unwrap_or(0.0);
+                let jm = moisture_volume_ratio_with_vapour(phi0, c0, c, vaporised);
+                growth_stretch(&sp.shrinkage, jm, self.state.unknowns[n])
+            })
+            .collect();
+        let work = self.work.solid.as_mut().expect("a solid work space with mechanics");
+        let s = &mut self.state;
+        let (_, report) = sp
+            .model
+            .solve_continued(
+                &sp.law,
+                &s.solid_growth,
+                &growth,
+                &temperature_k,
+                &mut s.displacement_m,
+                work,
+                sp.settings,
+            )
+            .map_err(|source| TwinError::Mechanics {
+                clock_s: s.clock_s,
+                source,
+            })?;
+        s.stats.mechanics_solves += 1;
+        s.stats.mechanics_iterations += report.iterations;
+        s.stats.mechanics_indefinite += report.indefinite_tangents;
+        s.stats.mechanics_factorizations += report.factorizations;
+        s.solid_growth = growth;
+        s.shape = Some(sp.model.shape(mesh, &s.displacement_m));
+        s.mechanics_clock_s = s.clock_s;
+        if sp.deformed_transport {
+            s.current_nodes = sp.model.current_positions(mesh, &s.displacement_m);
+            if let Some(m) = &self.model.moisture {
+                s.link_scale = m
+                    .grid
+                    .links
+                    .iter()
+                    .zip(&sp.link_points)
+                    .map(|(l, &(e, xi, eta))| {
+                        pulled_back_diagonal(&sp.model.deformation_gradient(&s.displacement_m, e, xi, eta))[l.axis]
+                    })
+                    .collect();
+            }
+        }
+        Ok(())
     }
 
     /// Evaluates the moments M(T), flux F(T) and heat rates at the current temperatures.
@@ -1302,7 +1494,23 @@ impl Twin {
             moisture_center_pct: f64::NAN,
             moisture_upper_pct: f64::NAN,
             water_residual_fraction: f64::NAN,
+            shrinkage_pct: f64::NAN,
+            top_radius_m: f64::NAN,
+            mean_thickness_m: f64::NAN,
         };
+        if self.model.solid.is_some() {
+            let shape = s.shape.unwrap_or(Shape {
+                top_area_shrinkage_pct: 0.0,
+                top_radius_m: self.model.scene.product.radius_m,
+                max_radius_m: self.model.scene.product.radius_m,
+                mean_thickness_m: self.model.scene.product.height_m,
+                volume_ratio: 1.0,
+                min_det_f: 1.0,
+            });
+            out.shrinkage_pct = shape.top_area_shrinkage_pct;
+            out.top_radius_m = shape.top_radius_m;
+            out.mean_thickness_m = shape.mean_thickness_m;
+        }
         if let Some(m) = &self.model.moisture {
             let mass = self.model.product_initial_mass_kg;
             let (l, p) = (&s.ledger, &s.ledger_at_placement);
@@ -1342,9 +1550,20 @@ impl Twin {
                     } else {
                         f64::NAN
                     },
+                    displacement_r_m: self.displacement(node, 0),
+                    displacement_z_m: self.displacement(node, 1),
                 }
             })
             .collect()
+    }
+
+    fn displacement(&self, node: usize, direction: usize) -> f64 {
+        let first = self.model.mesh.product_nodes.start;
+        if self.state.displacement_m.is_empty() || node < first {
+            0.0
+        } else {
+            self.state.displacement_m[2 * (node - first) + direction]
+        }
     }
 
     /// The water balance since switch-on.
@@ -1420,6 +1639,17 @@ fn assemble(
     let exact = work.solver.kind() == LinearSolverKind::Lu;
     work.power_column_active = false;
 
+    // Where conduction and the product's faces are integrated: the current shape if deformed.
+    let deformed = !state.current_nodes.is_empty();
+    let current_coords =
+        |nodes: &[usize; 9]| -> [[f64; 2]; 9] { std::array::from_fn(|a| state.current_nodes[nodes[a]]) };
+    let face_coords = |nodes: &[usize; 3]| -> [[f64; 2]; 3] {
+        if deformed {
+            std::array::from_fn(|a| state.current_nodes[nodes[a]])
+        } else {
+            mesh.edge_coords(nodes)
+        }
+    };
     let degenerate = |e: usize, d: crate::element::DegenerateElement| TwinError::DegenerateElement {
         element: e,
         body: mesh.element_body[e],
@@ -1434,8 +1664,10 @@ fn assemble(
                 exact_jacobian: true,
                 water_enthalpy: false,
             };
+            let conduction_coords = if deformed { current_coords(el) } else { coords };
             element_heat(
                 &coords,
+                &conduction_coords,
                 &t_e,
                 &w_e,
                 model.material(e),
@@ -1455,8 +1687,15 @@ fn assemble(
             }
             continue;
         }
+        let coords = mesh.element_coords(e);
+        let conduction_coords = if deformed && mesh.element_body[e] == Body::Product {
+            current_coords(el)
+        } else {
+            coords
+        };
         element_heat(
-            &mesh.element_coords(e),
+            &coords,
+            &conduction_coords,
             &t_e,
             &w_e,
             model.material(e),
@@ -1478,7 +1717,7 @@ fn assemble(
     }
 
     if let Some(m) = &model.moisture {
-        assemble_water(model, m, temps, ch, theta, work, &mut rates);
+        assemble_water(model, m, &state.link_scale, temps, ch, theta, work, &mut rates);
     }
 
     for (f, face) in mesh.faces.iter().enumerate() {
@@ -1492,7 +1731,12 @@ fn assemble(
             model.h_w_m2k
         };
         let t_f = face.nodes.map(|n| temps[n]);
-        let terms = convection_face(&mesh.edge_coords(&face.nodes), &t_f, h_face, model.ambient_k);
+        let coords = if product_face {
+            face_coords(&face.nodes)
+        } else {
+            mesh.edge_coords(&face.nodes)
+        };
+        let terms = convection_face(&coords, &t_f, h_face, model.ambient_k);
         scatter_vector(&mut work.flux, &face.nodes, &terms.residual);
         scatter_matrix(&mut work.values, &model.face_positions[f], |i, j| {
             theta * terms.jacobian[i][j]
@@ -1504,7 +1748,6 @@ fn assemble(
         }
         // Water leaving the free faces: vapour (h_m, Table 1) from top and side, drip from the side.
         if let (Some(m), true) = (&model.moisture, product_face) {
-            let coords = mesh.edge_coords(&face.nodes);
             let w_f = face.nodes.map(|n| model.water_at(temps, n));
             if m.free_face_mass_transfer_m_s > 0.0 {
                 let (hm, rho_air) = (m.free_face_mass_transfer_m_s, m.air_vapour_density_kg_m3);
@@ -1515,6 +1758,7 @@ fn assemble(
                     (hm * r, hm * dr * drho_v * a, hm * dr * rho_v * da)
                 });
                 scatter_water_face(work, m, &face.nodes, mesh.product_nodes.start, &terms, theta);
+                record_vapour(work, &face.nodes, mesh.product_nodes.start, &terms);
                 rates.free_face_evaporation_kg_s += terms.mass_kg_s;
                 rates.evaporation_w += terms.energy_w;
             }
@@ -1534,7 +1778,12 @@ fn assemble(
 
     let pan_k = inputs.pan_temperature_k.or(model.prescribed_pan_k);
     for (c, contact) in mesh.contact.iter().enumerate() {
-        let coords = mesh.edge_coords(&contact.product);
+        // The contact is integrated over the product's current bottom (it slides on the pan).
+        let coords = if placed {
+            face_coords(&contact.product)
+        } else {
+            mesh.edge_coords(&contact.product)
+        };
         match &model.contact_positions[c] {
             ContactPositions::Coupled { nodes, positions } => {
                 let pan_nodes = [nodes[0], nodes[1], nodes[2]];
@@ -1577,6 +1826,7 @@ fn assemble(
                 (q * a / latent, dq * a / latent, q * da / latent)
             });
             scatter_water_face(work, m, &contact.product, mesh.product_nodes.start, &terms, theta);
+            record_vapour(work, &contact.product, mesh.product_nodes.start, &terms);
             rates.contact_evaporation_kg_s += terms.mass_kg_s;
             rates.evaporation_w += terms.energy_w;
         } else if let (true, Some(law)) = (placed, &model.evaporation) {
@@ -1680,9 +1930,13 @@ fn split_solve(
 /// transport with the enthalpy it carries, and boiling (see [`crate::moisture`]). Water rows are
 /// the control volumes'; every energy term of control volume k goes to the FE rows of its
 /// [`CellRow`]s.
+/// The water's cells and links; `link_scale` (empty when undeformed) pulls each link's
+/// transmissibility back to the reference configuration.
+#[allow(clippy::too_many_arguments)]
 fn assemble_water(
     model: &Model,
     m: &MoistureModel,
+    link_scale: &[f64],
     u: &[f64],
     ch: f64,
     theta: f64,
@@ -1701,6 +1955,7 @@ fn assemble_water(
         work.values[cc] += ch * volume;
         let mut energy = (volume * c * hw, ch * volume * c * cw, ch * volume * hw, 0.0);
         let (rate, rate_t, rate_c) = m.law.boiling_rate(t, c);
+        work.vapour_rate_kg_s[k] = volume * rate;
         if rate != 0.0 || rate_t != 0.0 {
             let e = latent + hw;
             work.flux[dof] += volume * rate;
@@ -1719,11 +1974,24 @@ fn assemble_water(
             work.values[r.at_c] += r.weight * energy.2;
         }
     }
-    for ((link, positions), rows) in m.grid.links.iter().zip(&m.link_positions).zip(&m.link_rows) {
+    for (l, ((link, positions), rows)) in m.grid.links.iter().zip(&m.link_positions).zip(&m.link_rows).enumerate() {
         let (na, nb) = (first + link.a, first + link.b);
         let (da, db) = (m.water_dof_offset + link.a, m.water_dof_offset + link.b);
         let (ta, tb) = (u[na], u[nb]);
         // Rigid product: the solid velocity joins with the shrinkage model.
+        // The solid velocity of Eq. 15 is the frame's motion: on the reference configuration the
+        // water moves relative to the solid only, through the pulled-back transmissibility.
+        let scaled;
+        let link = match link_scale.get(l) {
+            Some(&scale) => {
+                scaled = WaterLink {
+                    transmissibility_m: link.transmissibility_m * scale,
+                    ..*link
+                };
+                &scaled
+            }
+            None => link,
+        };
         let (q, dq) = link_flux(&m.law, link, (u[da], u[db]), (ta, tb), 0.0);
         let (hw, cw) = water_enthalpy(0.5 * (ta + tb));
         work.flux[da] += q;
@@ -1748,6 +2016,13 @@ fn assemble_water(
 
 /// Adds a water outflow face's nodal terms: the mass leaves the nodes' control volumes, the energy
 /// their FE rows.
+/// Adds a face's vapour outflow to the control volumes it draws from.
+fn record_vapour(work: &mut Workspace, nodes: &[usize; 3], first: usize, terms: &crate::moisture::WaterFaceTerms) {
+    for a in 0..3 {
+        work.vapour_rate_kg_s[nodes[a] - first] += terms.residual[3 + a];
+    }
+}
+
 fn scatter_water_face(
     work: &mut Workspace,
     m: &MoistureModel,

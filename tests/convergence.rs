@@ -71,7 +71,10 @@ fn manufactured_l2_error(n: usize) -> f64 {
     };
     for (e, el) in mesh.elements.iter().enumerate() {
         let coords = mesh.element_coords(e);
-        element_heat(&coords, &[0.0; 9], &[0.0; 9], &material, 0.0, 1.0, kernel, &mut eh).unwrap();
+        element_heat(
+            &coords, &coords, &[0.0; 9], &[0.0; 9], &material, 0.0, 1.0, kernel, &mut eh,
+        )
+        .unwrap();
         scatter_matrix(&mut values, &pattern.block_positions(el, el), |i, j| {
             eh.jacobian[(i, j)]
         });

@@ -123,7 +123,18 @@ fn twin_refuses_bad_step_inputs_without_panicking() {
 
 #[test]
 fn probe_outside_the_product_is_refused() {
-    let text = burger_text().replace("core_height_m = 9.0015e-3", "core_height_m = 0.025");
+    let text: String = burger_text()
+        .lines()
+        .map(|l| {
+            if l.starts_with("core_height_m") {
+                "core_height_m = 0.025"
+            } else {
+                l
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("\n");
+    assert!(text.contains("core_height_m = 0.025"));
     let msg = refused(&text);
     assert!(
         msg.contains("probes.core_height_m") && msg.contains("between 0 and 0.02"),
@@ -151,4 +162,17 @@ fn core_probe_reads_the_field_at_its_height() {
     let (at_two_mm, z2mm) = core_at("0.002");
     assert!(lower > mid + 0.01, "9 mm {lower} °C vs 10 mm {mid} °C");
     assert!((at_two_mm - z2mm).abs() < 1e-9, "{at_two_mm} vs {z2mm}");
+}
+
+#[test]
+fn bad_mechanics_values_are_refused() {
+    let text = burger_text()
+        .replace("protein_full_stretch = 0.91645", "protein_full_stretch = 1.2")
+        .replace("bulk_modulus_pa = 1.0e6", "bulk_modulus_pa = 0.0");
+    let msg = refused(&text);
+    assert!(
+        msg.contains("mechanics.protein_full_stretch") && msg.contains("shortening"),
+        "{msg}"
+    );
+    assert!(msg.contains("mechanics.bulk_modulus_pa"), "{msg}");
 }
