@@ -2,8 +2,9 @@
 //!
 //! The model is the axisymmetric finite-element model of Hernández-Alhambra et al. (the paper in
 //! `../shared/paper/burger-pan-frying.md`; equation numbers refer to it): heat in pan and
-//! product joined by a contact conductance, the evaporation sink at the contact, convection, and
-//! the hob's frying-sensor control.
+//! product joined by a contact conductance, the evaporation sink at the contact, convection, the
+//! hob's frying-sensor control, water transport with boiling and dripping, and the burger's
+//! shrinking solid.
 //!
 //! # Layout
 //! - FE building blocks: [`quadrature`], [`element`] (Q9 and its edge; the 2πr measure),
@@ -12,7 +13,9 @@
 //! - Physics: [`material`] (Eqs. 17–23), [`heat`] (Eq. 16), [`moisture`] (Eqs. 13–16, 25–28) with
 //!   [`whc`] (Eqs. 30–31); face integration [`boundary`] and the boundary laws [`contact`]
 //!   (Eq. 24), [`evaporation`] (Eqs. 25–26), [`convection`] (Eq. 27); the hob's control [`hob`]
-//!   (Eq. 29); [`energy`] and water bookkeeping.
+//!   (Eq. 29); [`energy`] and water bookkeeping; the shrinking solid: [`shrinkage`] (J_M, λ(T),
+//!   G′(T): Eqs. 3, 6, 33), [`hyperelastic`] (the neo-Hookean law with growth, Eqs. 2–12) and
+//!   [`mechanics`] (quasi-static equilibrium on the product mesh, Newton).
 //! - The twin: [`scene`] (TOML scenes, validated once), [`twin`] (`Model`, `TwinState`,
 //!   `Twin::step`), [`simulate`] (offline runs, CSV), [`bench`] (refinement studies and timing),
 //!   [`calibrate`] (fitting parameters to measured outcomes), [`analytical`] (closed-form
