@@ -25,6 +25,15 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Emulator and twin in one process on the embedded peer, with a live view: a burger cooked at
+    /// F2 on the emulated hob, the twin following the hob's pan thermocouple (30× by default).
+    Demo(DemoArgs),
+    /// The live twin: a twin per hob, following the hob's pan thermocouple over Zenoh and
+    /// publishing its predictions, in step with the wall clock, until Ctrl-C or SIGTERM.
+    Serve(ServeArgs),
+    /// A hob controller emulator: pan, induction and frying-sensor control (Eq. 29) with its own
+    /// product, publishing the pan thermocouple and the power over Zenoh.
+    Emulate(EmulateArgs),
     /// Fit scene parameters to target outcomes (bounded Nelder–Mead) and report the fit and
     /// the sensitivities of every target to every parameter.
     Calibrate(CalibrateArgs),
@@ -91,6 +100,82 @@ struct CalibrateArgs {
     profile: usize,
 }
 
+/// Where the Zenoh session connects.
+#[derive(clap::Args, Clone, Default)]
+struct ZenohArgs {
+    /// Connect as a client to a zenohd router, e.g. tcp/127.0.0.1:7447 (repeatable). Without it
+    /// the session is an embedded peer on loopback, multicast scouting off.
+    #[arg(long)]
+    connect: Vec<String>,
+    /// Listen on this endpoint, e.g. tcp/127.0.0.1:7448 (repeatable).
+    #[arg(long)]
+    listen: Vec<String>,
+    /// A zenoh configuration file, passed through (JSON5).
+    #[arg(long)]
+    zenoh_config: Option<PathBuf>,
+    /// Put this in front of every key expression (e.g. lab1/).
+    #[arg(long, default_value = "")]
+    prefix: String,
+}
+
+#[derive(clap::Args)]
+struct ServeArgs {
+    #[command(flatten)]
+    zenoh: ZenohArgs,
+    /// Directory of product scenes (every *.toml in it, by scene name).
+    #[arg(long, default_value = "twin-config")]
+    scene_dir: PathBuf,
+    /// The scene of a `placed` event that names none.
+    #[arg(long, default_value = "burger-f2")]
+    default_scene: String,
+    /// The hob ids to serve: a key-expression chunk (`*`, `a*`, …) to shard a fleet.
+    #[arg(long, default_value = "*")]
+    hobs: String,
+    /// Simulated seconds per model step.
+    #[arg(long, default_value_t = 1.0)]
+    step: f64,
+    /// Simulated seconds per wall second (e.g. 60 to replay a cook in 11 s).
+    #[arg(long, default_value_t = 1.0)]
+    speed: f64,
+    /// Report the pan temperature stale after this many simulated seconds without a sample.
+    #[arg(long, default_value_t = 5.0)]
+    stale_after: f64,
+}
+
+#[derive(clap::Args)]
+struct EmulateArgs {
+    #[command(flatten)]
+    zenoh: ZenohArgs,
+    /// Hob id.
+    #[arg(long, default_value = "hob1")]
+    hob: String,
+    /// Frying-sensor level F2 or F5, or a pan objective temperature in °C.
+    #[arg(long, default_value = "F2")]
+    level: String,
+    /// The hob and product to emulate.
+    #[arg(long, default_value = "twin-config/burger-f2.toml")]
+    scene: PathBuf,
+    /// Simulated seconds per wall second.
+    #[arg(long, default_value_t = 1.0)]
+    speed: f64,
+    /// Thermocouple noise, standard deviation (K).
+    #[arg(long, default_value_t = 0.0)]
+    noise: f64,
+}
+
+#[derive(clap::Args)]
+struct DemoArgs {
+    /// Simulated seconds per wall second.
+    #[arg(long, default_value_t = 30.0)]
+    speed: f64,
+    /// Frying-sensor level F2 or F5, or a pan objective temperature in °C.
+    #[arg(long, default_value = "F2")]
+    level: String,
+    /// The hob and product to emulate; the twin uses the same product.
+    #[arg(long, default_value = "twin-config/burger-f2.toml")]
+    scene: PathBuf,
+}
+
 /// Numerical settings that override the scene's.
 #[derive(clap::Args)]
 struct Overrides {
@@ -144,6 +229,9 @@ fn main() -> Result<()> {
         .with_writer(std::io::stderr)
         .init();
     match Cli::parse().command {
+        Command::Demo(args) => runtime()?.block_on(run_demo(args)),
+        Command::Serve(args) => runtime()?.block_on(run_serve(args)),
+        Command::Emulate(args) => runtime()?.block_on(run_emulate(args)),
         Command::Calibrate(args) => run_calibrate(args),
         Command::Simulate {
             scene,
@@ -378,5 +466,269 @@ fn run_calibrate(args: CalibrateArgs) -> Result<()> {
     if let Some(path) = args.markdown {
         std::fs::write(&path, report).with_context(|| format!("writing {}", path.display()))?;
     }
+    Ok(())
+}
+
+// ---- The live commands -------------------------------------------------------------------------
+
+/// zenoh needs tokio's multi-thread runtime.
+fn runtime() -> Result<tokio::runtime::Runtime> {
+    tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+        .context("starting the tokio runtime")
+}
+
+/// Completes on Ctrl-C or SIGTERM.
+async fn shutdown_signal() {
+    let ctrl_c = tokio::signal::ctrl_c();
+    #[cfg(unix)]
+    {
+        let mut term = match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
+            Ok(s) => s,
+            Err(_) => {
+                let _ = ctrl_c.await;
+                return;
+            }
+        };
+        tokio::select! {
+            _ = ctrl_c => {}
+            _ = term.recv() => {}
+        }
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = ctrl_c.await;
+    }
+}
+
+async fn open_session(z: &ZenohArgs) -> Result<zenoh::Session> {
+    let config = hobtwin::service::session_config(&z.connect, &z.listen, z.zenoh_config.as_deref())?;
+    zenoh::open(config)
+        .await
+        .map_err(|e| anyhow::anyhow!("opening the zenoh session: {e}"))
+}
+
+/// Every product scene of a directory, by name.
+fn load_scenes(dir: &std::path::Path) -> Result<std::collections::BTreeMap<String, Scene>> {
+    let mut scenes = std::collections::BTreeMap::new();
+    let entries = std::fs::read_dir(dir).with_context(|| format!("reading scene directory {}", dir.display()))?;
+    for entry in entries {
+        let path = entry?.path();
+        if path.extension().is_some_and(|e| e == "toml") {
+            let scene = Scene::load(&path)?;
+            scenes.insert(scene.name.clone(), scene);
+        }
+    }
+    anyhow::ensure!(!scenes.is_empty(), "no scenes (*.toml) in {}", dir.display());
+    Ok(scenes)
+}
+
+fn level_c(level: &str) -> Result<f64> {
+    match hobtwin::payload::level_target_c(level) {
+        Some(t) => Ok(t),
+        None => level
+            .parse::<f64>()
+            .ok()
+            .filter(|t| t.is_finite() && (20.0..=300.0).contains(t))
+            .with_context(|| format!("--level must be F2, F5 or a temperature in °C between 20 and 300 (got {level})")),
+    }
+}
+
+async fn run_serve(args: ServeArgs) -> Result<()> {
+    let scenes = load_scenes(&args.scene_dir)?;
+    let session = open_session(&args.zenoh).await?;
+    eprintln!(
+        "serving hobs '{}' (scenes: {}; step {} s at {}×); Ctrl-C to stop",
+        args.hobs,
+        scenes.keys().cloned().collect::<Vec<_>>().join(", "),
+        args.step,
+        args.speed
+    );
+    let config = hobtwin::service::ServeConfig {
+        prefix: args.zenoh.prefix.clone(),
+        hobs: args.hobs,
+        scenes,
+        default_scene: args.default_scene,
+        step_s: args.step,
+        speed: args.speed,
+        stale_after_s: args.stale_after,
+        idle_timeout_s: 600.0,
+    };
+    let report = hobtwin::service::run(&session, config, shutdown_signal()).await;
+    session
+        .close()
+        .await
+        .map_err(|e| anyhow::anyhow!("closing the zenoh session: {e}"))?;
+    let report = report?;
+    eprintln!(
+        "stopped: {} steps, {} overruns, {} hobs, {} rejected inputs",
+        report.steps, report.overruns, report.hobs_served, report.rejected_inputs
+    );
+    Ok(())
+}
+
+fn emulator_config(
+    prefix: &str,
+    hob: &str,
+    scene_path: &std::path::Path,
+    level: &str,
+    speed: f64,
+    noise: f64,
+) -> Result<hobtwin::emulator::EmulatorConfig> {
+    let scene = Scene::load(scene_path)?;
+    Ok(hobtwin::emulator::EmulatorConfig {
+        prefix: prefix.into(),
+        hob_id: hob.into(),
+        scene_name: scene.name.clone(),
+        scene,
+        sample_interval_s: 0.5,
+        speed,
+        noise_k: noise,
+        target_c: Some(level_c(level)?),
+    })
+}
+
+async fn run_emulate(args: EmulateArgs) -> Result<()> {
+    let config = emulator_config(
+        &args.zenoh.prefix,
+        &args.hob,
+        &args.scene,
+        &args.level,
+        args.speed,
+        args.noise,
+    )?;
+    let session = open_session(&args.zenoh).await?;
+    eprintln!("emulating hob '{}' at {} ({}×)", args.hob, args.level, args.speed);
+    let report = hobtwin::emulator::run(&session, config, shutdown_signal()).await;
+    session
+        .close()
+        .await
+        .map_err(|e| anyhow::anyhow!("closing the zenoh session: {e}"))?;
+    let report = report?;
+    eprintln!("done: {} samples published", report.samples.len());
+    Ok(())
+}
+
+async fn run_demo(args: DemoArgs) -> Result<()> {
+    let emulated = emulator_config("", "demo", &args.scene, &args.level, args.speed, 0.2)?;
+    let scene = emulated.scene.clone();
+    let duration_s = scene.duration_s;
+    let session = open_session(&ZenohArgs::default()).await?;
+    let config = hobtwin::service::ServeConfig {
+        prefix: String::new(),
+        hobs: "demo".into(),
+        scenes: std::collections::BTreeMap::from([(scene.name.clone(), scene.clone())]),
+        default_scene: scene.name.clone(),
+        step_s: 1.0,
+        speed: args.speed,
+        stale_after_s: 5.0,
+        idle_timeout_s: 600.0,
+    };
+    let latest = std::sync::Arc::new(std::sync::Mutex::new(std::collections::BTreeMap::<
+        String,
+        serde_json::Value,
+    >::new()));
+    let subscriber = session
+        .declare_subscriber("twin/demo/*")
+        .await
+        .map_err(|e| anyhow::anyhow!("subscribing: {e}"))?;
+    let power = session
+        .declare_subscriber("hob/demo/power")
+        .await
+        .map_err(|e| anyhow::anyhow!("subscribing: {e}"))?;
+    let view = latest.clone();
+    let listener = tokio::spawn(async move {
+        loop {
+            let sample = tokio::select! {
+                Ok(s) = subscriber.recv_async() => s,
+                Ok(s) = power.recv_async() => s,
+                else => break,
+            };
+            let key = sample.key_expr().as_str().rsplit('/').next().unwrap_or("").to_string();
+            if let Ok(v) = serde_json::from_slice::<serde_json::Value>(&sample.payload().to_bytes()) {
+                view.lock().expect("view lock").insert(key, v);
+            }
+        }
+    });
+    eprintln!(
+        "demo: {} at {} on the emulated hob, the twin following its pan thermocouple, {}× real time",
+        scene.name, args.level, args.speed
+    );
+    let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
+    let service = {
+        let session = session.clone();
+        tokio::spawn(async move {
+            hobtwin::service::run(&session, config, async {
+                let _ = stop_rx.await;
+            })
+            .await
+        })
+    };
+    let interactive = std::io::stderr().is_terminal();
+    let printer = {
+        let view = latest.clone();
+        tokio::spawn(async move {
+            let mut last_printed = -60.0;
+            loop {
+                tokio::time::sleep(std::time::Duration::from_millis(100)).await;
+                let v = view.lock().expect("view lock").clone();
+                let get = |topic: &str, field: &str| v.get(topic).and_then(|x| x.get(field)).and_then(|x| x.as_f64());
+                let Some(t) = get("core_temperature", "time_s") else {
+                    continue;
+                };
+                let line = format!(
+                    "t {:>4.0}/{:.0} s [{:<20}] core {:5.1} °C  z2mm {:5.1} °C  weight loss {:4.2} %  shrinkage {:4.2} %  power {:5.0} W",
+                    t,
+                    duration_s,
+                    "#".repeat(((t / duration_s).clamp(0.0, 1.0) * 20.0) as usize),
+                    get("core_temperature", "core_c").unwrap_or(f64::NAN),
+                    get("core_temperature", "z2mm_c").unwrap_or(f64::NAN),
+                    get("weight_loss", "weight_loss_pct").unwrap_or(f64::NAN),
+                    get("shrinkage", "shrinkage_pct").unwrap_or(f64::NAN),
+                    get("power", "power_w").unwrap_or(f64::NAN),
+                );
+                if interactive {
+                    eprint!("\r{line}");
+                } else if t - last_printed >= 60.0 {
+                    println!("{line}");
+                    last_printed = t;
+                }
+            }
+        })
+    };
+    let emulator = tokio::select! {
+        r = hobtwin::emulator::run(&session, emulated, std::future::pending()) => r,
+        _ = shutdown_signal() => Ok(Default::default()),
+    };
+    tokio::time::sleep(std::time::Duration::from_secs_f64((2.0 / args.speed).max(0.2))).await;
+    let _ = stop_tx.send(());
+    let report = service.await.context("the twin task")??;
+    printer.abort();
+    listener.abort();
+    let v = latest.lock().expect("view lock").clone();
+    if interactive {
+        eprintln!();
+    }
+    let core = v.get("core_temperature").cloned().unwrap_or_default();
+    let weight = v.get("weight_loss").cloned().unwrap_or_default();
+    let shrink = v.get("shrinkage").cloned().unwrap_or_default();
+    println!(
+        "final: core {:.2} °C, weight loss {:.2} %, shrinkage {:.2} % after {:.0} s; {} steps, {} overruns",
+        core.get("core_c").and_then(|x| x.as_f64()).unwrap_or(f64::NAN),
+        weight
+            .get("weight_loss_pct")
+            .and_then(|x| x.as_f64())
+            .unwrap_or(f64::NAN),
+        shrink.get("shrinkage_pct").and_then(|x| x.as_f64()).unwrap_or(f64::NAN),
+        core.get("time_s").and_then(|x| x.as_f64()).unwrap_or(f64::NAN),
+        report.steps,
+        report.overruns
+    );
+    emulator?;
+    session
+        .close()
+        .await
+        .map_err(|e| anyhow::anyhow!("closing the zenoh session: {e}"))?;
     Ok(())
 }

@@ -1,0 +1,239 @@
+//! The live twin over Zenoh, in process: two sessions on a free loopback port, the emulator driving
+//! the twin at high speed.
+
+mod common;
+
+use std::collections::BTreeMap;
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+use hobtwin::emulator::{self, EmulatorConfig};
+use hobtwin::material::ZERO_CELSIUS_K;
+use hobtwin::payload::CoreTemperature;
+use hobtwin::service::{self, measured_pan_scene, ServeConfig, Status};
+use hobtwin::twin::{Inputs, Twin};
+
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+/// Two sessions: the first listens on a free loopback port, the second connects to it.
+async fn session_pair() -> (zenoh::Session, zenoh::Session) {
+    let port = free_port();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let a = zenoh::open(service::session_config(&[], std::slice::from_ref(&endpoint), None).unwrap())
+        .await
+        .unwrap();
+    let mut b_config = service::session_config(&[], &[], None).unwrap();
+    b_config
+        .insert_json5("connect/endpoints", &serde_json::to_string(&[endpoint]).unwrap())
+        .unwrap();
+    let b = zenoh::open(b_config).await.unwrap();
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    (a, b)
+}
+
+/// Collects every sample on `key` as (key, JSON text).
+async fn collect(session: &zenoh::Session, key: String) -> Arc<Mutex<Vec<(String, String)>>> {
+    let seen = Arc::new(Mutex::new(Vec::new()));
+    let sub = session.declare_subscriber(key).await.unwrap();
+    let out = seen.clone();
+    tokio::spawn(async move {
+        while let Ok(s) = sub.recv_async().await {
+            let text = s.payload().try_to_string().map(|t| t.to_string()).unwrap_or_default();
+            out.lock().unwrap().push((s.key_expr().as_str().to_string(), text));
+        }
+    });
+    seen
+}
+
+fn short_burger() -> hobtwin::scene::Scene {
+    let mut scene = common::shipped("burger-f2.toml");
+    scene.duration_s = 120.0;
+    scene
+}
+
+fn serve_config(prefix: &str) -> ServeConfig {
+    ServeConfig {
+        prefix: prefix.into(),
+        hobs: "*".into(),
+        scenes: BTreeMap::from([("burger-f2".to_string(), short_burger())]),
+        default_scene: "burger-f2".into(),
+        step_s: 1.0,
+        speed: 100.0,
+        stale_after_s: 5.0,
+        idle_timeout_s: 600.0,
+    }
+}
+
+/// Goal: the twin's published core temperature equals an offline run of the same twin on the
+/// same pan samples (≤ 0.1 °C; in fact to round-off), with the emulator driving it at 100×.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn twin_follows_the_emulator_and_matches_an_offline_run() {
+    let (a, b) = session_pair().await;
+    let prefix = "t-follow/";
+    let cores = collect(&b, format!("{prefix}twin/h1/core_temperature")).await;
+    let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
+    let service = {
+        let config = serve_config(prefix);
+        tokio::spawn(async move {
+            service::run(&a, config, async {
+                let _ = stop_rx.await;
+            })
+            .await
+            .map(|r| (r, a))
+        })
+    };
+    tokio::time::sleep(Duration::from_millis(200)).await;
+    let emulated = emulator::run(
+        &b,
+        EmulatorConfig {
+            prefix: prefix.into(),
+            hob_id: "h1".into(),
+            scene: short_burger(),
+            scene_name: "burger-f2".into(),
+            sample_interval_s: 0.5,
+            speed: 100.0,
+            noise_k: 0.0,
+            target_c: None,
+        },
+        std::future::pending(),
+    )
+    .await
+    .unwrap();
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    stop_tx.send(()).unwrap();
+    let (report, a) = service.await.unwrap().unwrap();
+    // Overruns are allowed here (a shared machine at 100×): the step after one takes the skipped
+    // time, and the offline run below steps over the same intervals.
+    println!("{report:?}");
+
+    let published: Vec<CoreTemperature> = cores
+        .lock()
+        .unwrap()
+        .iter()
+        .map(|(_, t)| serde_json::from_str(t).unwrap())
+        .collect();
+    assert!(published.len() > 60, "only {} core temperatures", published.len());
+    // Offline: the same measured-pan twin stepped over the same intervals with the samples the
+    // service says it held.
+    // The sample the service held, by its source time (JSON keeps it to ~1e-15 s).
+    let pan_at = |t: f64| {
+        let s = emulated
+            .samples
+            .iter()
+            .min_by(|x, y| (x.source_time_s - t).abs().total_cmp(&(y.source_time_s - t).abs()))
+            .unwrap();
+        assert!((s.source_time_s - t).abs() < 1e-9, "no sample at {t} s");
+        s.pan_c
+    };
+    let mut twin = Twin::new(measured_pan_scene(&short_burger(), 25.0)).unwrap();
+    twin.place_product().unwrap();
+    let mut worst: f64 = 0.0;
+    let mut previous_t = 0.0;
+    for p in &published {
+        let pan_c = pan_at(p.source_time_s);
+        let out = twin
+            .step(
+                p.time_s - previous_t,
+                &Inputs {
+                    pan_temperature_k: Some(pan_c + ZERO_CELSIUS_K),
+                    ..Inputs::default()
+                },
+            )
+            .unwrap();
+        previous_t = p.time_s;
+        worst = worst.max((out.core_c - p.core_c).abs());
+    }
+    assert!(
+        worst <= 0.1,
+        "published core differs from the offline run by {worst} °C"
+    );
+    // And the physics: the measured-pan twin against the emulator's own (simulated-pan) product.
+    let last = published.last().unwrap();
+    let emulated_core = emulated
+        .samples
+        .iter()
+        .min_by(|x, y| {
+            let dx = (x.source_time_s - emulated.placed_at_s.unwrap() - last.time_s).abs();
+            let dy = (y.source_time_s - emulated.placed_at_s.unwrap() - last.time_s).abs();
+            dx.total_cmp(&dy)
+        })
+        .unwrap()
+        .core_c;
+    println!(
+        "offline deviation {worst:.2e} °C; at t = {:.0} s the twin's core is {:.2} °C, the emulated product's {:.2} °C",
+        last.time_s, last.core_c, emulated_core
+    );
+    assert!(last.core_c > 25.0, "the core heats up: {last:?}");
+    a.close().await.unwrap();
+    b.close().await.unwrap();
+}
+
+/// Goal: a bad payload of each kind is refused with its reason on the status topic, and the twin
+/// keeps running on the last good value.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn bad_inputs_are_reported_and_survived() {
+    let (a, b) = session_pair().await;
+    let prefix = "t-bad/";
+    let statuses = collect(&b, format!("{prefix}twin/h2/status")).await;
+    let cores = collect(&b, format!("{prefix}twin/h2/core_temperature")).await;
+    let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
+    let service = {
+        let config = serve_config(prefix);
+        tokio::spawn(async move {
+            service::run(&a, config, async {
+                let _ = stop_rx.await;
+            })
+            .await
+            .map(|r| (r, a))
+        })
+    };
+    tokio::time::sleep(Duration::from_millis(200)).await;
+    let put = |topic: &str, body: &str| {
+        let key = format!("{prefix}hob/h2/{topic}");
+        let body = body.to_string();
+        let b = &b;
+        async move { b.put(key, body).await.unwrap() }
+    };
+    put("pan/temperature", r#"{"temperature_c": 140.0, "source_time_s": 1.0}"#).await;
+    put(
+        "event",
+        r#"{"event": "placed", "scene": "burger-f2", "source_time_s": 1.0}"#,
+    )
+    .await;
+    tokio::time::sleep(Duration::from_millis(100)).await;
+    let bad = [
+        ("pan/temperature", "{not json"),
+        ("pan/temperature", r#"{"temperature_c": 1e999, "source_time_s": 2.0}"#),
+        ("pan/temperature", r#"{"temperature_c": 900.0, "source_time_s": 2.0}"#),
+        ("power", r#"{"power_w": -10.0, "source_time_s": 2.0}"#),
+        ("pan/temperature", r#"{"temperature_c": 141.0, "source_time_s": 0.5}"#),
+        ("pan/temperature", r#"{"temperature_c": 141.0, "source_time_s": 1.0}"#),
+        ("event", r#"{"event": "exploded", "source_time_s": 2.0}"#),
+        ("setpoint", r#"{"level": "F9", "source_time_s": 2.0}"#),
+    ];
+    for (topic, body) in bad {
+        put(topic, body).await;
+    }
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    put("pan/temperature", r#"{"temperature_c": 142.0, "source_time_s": 3.0}"#).await;
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    stop_tx.send(()).unwrap();
+    let (report, a) = service.await.unwrap().unwrap();
+    assert_eq!(report.rejected_inputs, bad.len() as u64, "{report:?}");
+    let last: Status = serde_json::from_str(&statuses.lock().unwrap().last().unwrap().1).unwrap();
+    assert_eq!(last.rejected_inputs, bad.len() as u64, "{last:?}");
+    assert!(last.health == "running" || last.health == "stale", "{last:?}");
+    let cores = cores.lock().unwrap().clone();
+    let first: CoreTemperature = serde_json::from_str(&cores.first().unwrap().1).unwrap();
+    let latest: CoreTemperature = serde_json::from_str(&cores.last().unwrap().1).unwrap();
+    assert!(latest.time_s > first.time_s, "the twin kept stepping");
+    assert_eq!(latest.source_time_s, 3.0, "the last good sample drives it");
+    a.close().await.unwrap();
+    b.close().await.unwrap();
+}
