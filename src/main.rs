@@ -34,6 +34,12 @@ enum Command {
     /// A hob controller emulator: pan, induction and frying-sensor control (Eq. 29) with its own
     /// product, publishing the pan thermocouple and the power over Zenoh.
     Emulate(EmulateArgs),
+    /// A Zenoh router in this process (for a fleet without zenohd), until Ctrl-C or SIGTERM.
+    Router {
+        /// Endpoint to listen on.
+        #[arg(long, default_value = "tcp/127.0.0.1:7447")]
+        listen: String,
+    },
     /// Fit scene parameters to target outcomes (bounded Nelder–Mead) and report the fit and
     /// the sensitivities of every target to every parameter.
     Calibrate(CalibrateArgs),
@@ -113,6 +119,9 @@ struct ZenohArgs {
     /// A zenoh configuration file, passed through (JSON5).
     #[arg(long)]
     zenoh_config: Option<PathBuf>,
+    /// peer, client or router (default: client with --connect, else peer).
+    #[arg(long)]
+    mode: Option<String>,
     /// Put this in front of every key expression (e.g. lab1/).
     #[arg(long, default_value = "")]
     prefix: String,
@@ -232,6 +241,7 @@ fn main() -> Result<()> {
         Command::Demo(args) => runtime()?.block_on(run_demo(args)),
         Command::Serve(args) => runtime()?.block_on(run_serve(args)),
         Command::Emulate(args) => runtime()?.block_on(run_emulate(args)),
+        Command::Router { listen } => runtime()?.block_on(run_router(listen)),
         Command::Calibrate(args) => run_calibrate(args),
         Command::Simulate {
             scene,
@@ -503,7 +513,12 @@ async fn shutdown_signal() {
 }
 
 async fn open_session(z: &ZenohArgs) -> Result<zenoh::Session> {
-    let config = hobtwin::service::session_config(&z.connect, &z.listen, z.zenoh_config.as_deref())?;
+    let config = hobtwin::service::session_config_with_mode(
+        z.mode.as_deref(),
+        &z.connect,
+        &z.listen,
+        z.zenoh_config.as_deref(),
+    )?;
     zenoh::open(config)
         .await
         .map_err(|e| anyhow::anyhow!("opening the zenoh session: {e}"))
@@ -730,5 +745,19 @@ async fn run_demo(args: DemoArgs) -> Result<()> {
         .close()
         .await
         .map_err(|e| anyhow::anyhow!("closing the zenoh session: {e}"))?;
+    Ok(())
+}
+
+async fn run_router(listen: String) -> Result<()> {
+    let config = hobtwin::service::session_config_with_mode(Some("router"), &[], std::slice::from_ref(&listen), None)?;
+    let session = zenoh::open(config)
+        .await
+        .map_err(|e| anyhow::anyhow!("opening the zenoh router on {listen}: {e}"))?;
+    eprintln!("zenoh router on {listen}; Ctrl-C to stop");
+    shutdown_signal().await;
+    session
+        .close()
+        .await
+        .map_err(|e| anyhow::anyhow!("closing the zenoh router: {e}"))?;
     Ok(())
 }

@@ -84,6 +84,8 @@ pub struct Status {
     /// Simulated seconds advanced per wall second over the last step.
     pub real_time_factor: f64,
     pub scene: String,
+    /// The serving process's Zenoh session id: one per twin, so a fleet can tell who serves a hob.
+    pub service: String,
 }
 
 /// The latest good inputs of one hob, filled by the input tasks.
@@ -289,7 +291,7 @@ pub async fn run(
         tokio::select! {
             _ = &mut shutdown => break,
             Some(query) = query_rx.recv() => {
-                answer_query(&config, &twins, query, service_time(start, &config), report.overruns).await;
+                answer_query(&config, session.zid().to_string(), &twins, query, service_time(start, &config), report.overruns).await;
             }
             _ = ticker.tick() => {
                 // Ticks due since the last step: more than one means the last step overran.
@@ -507,7 +509,7 @@ async fn step_all(twins: &mut BTreeMap<String, HobTwin>, dt: f64) {
     }
 }
 
-fn status_of(hob: &HobTwin, now_s: f64, stale_after_s: f64, overruns: u64, factor: f64) -> Status {
+fn status_of(hob: &HobTwin, service: &str, now_s: f64, stale_after_s: f64, overruns: u64, factor: f64) -> Status {
     let stale = now_s - hob.pan_seen_at_s > stale_after_s;
     let health = match (&hob.failed, &hob.twin, stale) {
         (Some(_), _, _) => "failed",
@@ -529,6 +531,7 @@ fn status_of(hob: &HobTwin, now_s: f64, stale_after_s: f64, overruns: u64, facto
         overruns,
         real_time_factor: factor,
         scene: hob.scene.clone(),
+        service: service.to_string(),
     }
 }
 
@@ -552,7 +555,14 @@ async fn publish_all(
     factor: f64,
 ) {
     for (id, hob) in twins {
-        let status = status_of(hob, now_s, config.stale_after_s, overruns, factor);
+        let status = status_of(
+            hob,
+            &session.zid().to_string(),
+            now_s,
+            config.stale_after_s,
+            overruns,
+            factor,
+        );
         put_json(session, config.key(&format!("twin/{id}/status")), &status).await;
         let Some(twin) = &hob.twin else { continue };
         let o = twin.outputs();
@@ -611,6 +621,7 @@ async fn publish_all(
 
 async fn answer_query(
     config: &ServeConfig,
+    service: String,
     twins: &BTreeMap<String, HobTwin>,
     query: Query,
     now_s: f64,
@@ -631,7 +642,7 @@ async fn answer_query(
         if !matches && asked != *id {
             continue;
         }
-        let status = status_of(hob, now_s, config.stale_after_s, overruns, f64::NAN);
+        let status = status_of(hob, &service, now_s, config.stale_after_s, overruns, f64::NAN);
         let snapshot = StateSnapshot {
             hob: id,
             scene: &hob.scene,
@@ -651,13 +662,30 @@ async fn answer_query(
 }
 
 /// The session configuration: the embedded default is a peer on loopback with multicast scouting
-/// off (nothing else to install or start); `connect` makes it a client of a zenohd router;
-/// `listen` adds endpoints to listen on; `file` is a zenoh configuration file passed through.
+/// off (nothing else to install or start); `connect` makes it a client of a zenohd router unless
+/// `mode` says otherwise (`peer`, `client`, `router`); `listen` adds endpoints to listen on; `file`
+/// is a zenoh configuration file passed through.
 pub fn session_config(
     connect: &[String],
     listen: &[String],
     file: Option<&std::path::Path>,
 ) -> anyhow::Result<zenoh::Config> {
+    session_config_with_mode(None, connect, listen, file)
+}
+
+/// [`session_config`] with an explicit mode.
+pub fn session_config_with_mode(
+    mode: Option<&str>,
+    connect: &[String],
+    listen: &[String],
+    file: Option<&std::path::Path>,
+) -> anyhow::Result<zenoh::Config> {
+    if let Some(m) = mode {
+        anyhow::ensure!(
+            ["peer", "client", "router"].contains(&m),
+            "zenoh mode must be peer, client or router (got {m})"
+        );
+    }
     let mut config = match file {
         Some(path) => zenoh::Config::from_file(path)
             .map_err(|e| anyhow::anyhow!("zenoh configuration {}: {e}", path.display()))?,
@@ -670,18 +698,22 @@ pub fn session_config(
     };
     if file.is_none() {
         set(&mut config, "scouting/multicast/enabled", "false".into())?;
-        if connect.is_empty() {
-            set(&mut config, "mode", r#""peer""#.into())?;
-        } else {
-            set(&mut config, "mode", r#""client""#.into())?;
-        }
+    }
+    let mode = match (mode, file) {
+        (Some(m), _) => Some(m),
+        (None, None) if connect.is_empty() => Some("peer"),
+        (None, None) => Some("client"),
+        (None, Some(_)) => None,
+    };
+    if let Some(m) = mode {
+        set(&mut config, "mode", format!("\"{m}\""))?;
     }
     if !connect.is_empty() {
         set(&mut config, "connect/endpoints", serde_json::to_string(connect)?)?;
     }
     if !listen.is_empty() {
         set(&mut config, "listen/endpoints", serde_json::to_string(listen)?)?;
-    } else if file.is_none() && connect.is_empty() {
+    } else if file.is_none() && connect.is_empty() && mode != Some("client") {
         // A peer that listens only on loopback, on a port the OS picks.
         set(&mut config, "listen/endpoints", r#"["tcp/127.0.0.1:0"]"#.into())?;
     }

@@ -1,0 +1,126 @@
+"""An independent client of the live twin: PyPI eclipse-zenoh against `hobtwin serve` and
+`hobtwin emulate`, each in its own process. Run by .ci/run in a venv it creates:
+
+    python tests/python/test_client.py target/release/hobtwin
+
+It subscribes to the twin's outputs, queries twin/{id}/state, sends one bad payload, and asserts on
+what comes back.
+"""
+
+import json
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+
+import zenoh
+
+PREFIX = "pyclient/"
+HOB = "pyhob"
+
+
+def free_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def wait_for(condition, what, timeout_s=90.0):
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if condition():
+            return
+        time.sleep(0.1)
+    raise AssertionError(f"timed out waiting for {what}")
+
+
+def main():
+    binary = sys.argv[1] if len(sys.argv) > 1 else "target/release/hobtwin"
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    serve = subprocess.Popen(
+        [binary, "serve", "--listen", endpoint, "--speed", "60", "--prefix", PREFIX],
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    emulate = None
+    session = None
+    try:
+        time.sleep(1.0)
+        config = zenoh.Config()
+        config.insert_json5("mode", '"peer"')
+        config.insert_json5("connect/endpoints", json.dumps([endpoint]))
+        config.insert_json5("scouting/multicast/enabled", "false")
+        session = zenoh.open(config)
+
+        lock = threading.Lock()
+        received = {}
+
+        def on_sample(sample):
+            topic = str(sample.key_expr).rsplit("/", 1)[-1]
+            value = json.loads(sample.payload.to_string())
+            with lock:
+                received.setdefault(topic, []).append(value)
+
+        subscriber = session.declare_subscriber(f"{PREFIX}twin/{HOB}/*", on_sample)
+
+        def latest(topic):
+            with lock:
+                values = received.get(topic, [])
+                return values[-1] if values else None
+
+        emulate = subprocess.Popen(
+            [binary, "emulate", "--hob", HOB, "--mode", "peer", "--connect", endpoint,
+             "--speed", "60", "--prefix", PREFIX],
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        # The burger is placed after the 110 s preheat and cooks; wait for a minute of cooking.
+        wait_for(lambda: (latest("core_temperature") or {}).get("time_s", 0) > 60, "a minute of cooking")
+        core = latest("core_temperature")
+        assert core["core_c"] > 23.0 and core["z2mm_c"] > core["core_c"], core
+        for topic in ["moisture", "weight_loss", "shrinkage", "status"]:
+            assert latest(topic) is not None, f"nothing on twin/{HOB}/{topic}"
+        assert latest("status")["health"] == "running", latest("status")
+
+        # The full snapshot, fields included.
+        replies = list(session.get(f"{PREFIX}twin/{HOB}/state"))
+        assert len(replies) == 1, f"{len(replies)} replies"
+        snapshot = json.loads(replies[0].ok.payload.to_string())
+        assert snapshot["hob"] == HOB and snapshot["scene"] == "burger-f2", snapshot.keys()
+        assert snapshot["outputs"]["core_c"] > 23.0
+        product = [n for n in snapshot["fields"] if n["body"] == "Product"]
+        assert len(product) > 100 and all("temperature_c" in n for n in product)
+
+        # One bad payload: refused with the reason, the twin keeps running.
+        before = latest("status")["rejected_inputs"]
+        session.put(f"{PREFIX}hob/{HOB}/power", '{"power_w": -3.0, "source_time_s": 1e6}')
+        wait_for(lambda: latest("status")["rejected_inputs"] == before + 1, "the rejection on the status topic")
+        status = latest("status")
+        assert "power_w" in status["last_rejection"], status
+        t0 = latest("core_temperature")["time_s"]
+        wait_for(lambda: latest("core_temperature")["time_s"] > t0 + 5, "the twin to keep running")
+        assert latest("status")["health"] == "running"
+        subscriber.undeclare()
+        print(f"python client: core {core['core_c']:.2f} °C at {core['time_s']:.0f} s, "
+              f"snapshot with {len(product)} product nodes, bad payload reported: {status['last_rejection']}")
+    finally:
+        if session is not None:
+            session.close()
+        if emulate is not None:
+            emulate.terminate()
+            emulate.wait(timeout=10)
+        serve.send_signal(signal.SIGTERM)
+        try:
+            code = serve.wait(timeout=15)
+        except subprocess.TimeoutExpired:
+            serve.kill()
+            raise
+    stderr = serve.stderr.read()
+    assert code == 0, f"serve exited with {code}: {stderr}"
+    assert "stopped:" in stderr, stderr
+
+
+if __name__ == "__main__":
+    main()
