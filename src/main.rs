@@ -34,6 +34,9 @@ enum Command {
     /// A hob controller emulator: pan, induction and frying-sensor control (Eq. 29) with its own
     /// product, publishing the pan thermocouple and the power over Zenoh.
     Emulate(EmulateArgs),
+    /// Live benchmark: how many burgers one process keeps in real time (one step per second) and
+    /// the latency from a pan sample to the prediction that used it.
+    BenchLive(BenchLiveArgs),
     /// A Zenoh router in this process (for a fleet without zenohd), until Ctrl-C or SIGTERM.
     Router {
         /// Endpoint to listen on.
@@ -173,6 +176,29 @@ struct EmulateArgs {
 }
 
 #[derive(clap::Args)]
+struct BenchLiveArgs {
+    /// Numbers of burgers (hobs) to try, one run each.
+    #[arg(long, value_delimiter = ',', default_values_t = vec![50, 100, 200, 400])]
+    hobs: Vec<usize>,
+    /// Wall seconds measured per run, after the warm-up.
+    #[arg(long, default_value_t = 30.0)]
+    seconds: f64,
+    /// Wall seconds over which the burgers are placed, spread evenly (a fleet's cooks do not all
+    /// start at once; a just-placed burger takes short first steps).
+    #[arg(long, default_value_t = 10.0)]
+    warmup: f64,
+    /// Model step (s); the service runs in real time.
+    #[arg(long, default_value_t = 1.0)]
+    step: f64,
+    /// The burger scene.
+    #[arg(long, default_value = "twin-config/burger-f2.toml")]
+    scene: PathBuf,
+    /// Also write the table as Markdown to this file.
+    #[arg(long)]
+    markdown: Option<PathBuf>,
+}
+
+#[derive(clap::Args)]
 struct DemoArgs {
     /// Simulated seconds per wall second.
     #[arg(long, default_value_t = 30.0)]
@@ -242,6 +268,7 @@ fn main() -> Result<()> {
         Command::Serve(args) => runtime()?.block_on(run_serve(args)),
         Command::Emulate(args) => runtime()?.block_on(run_emulate(args)),
         Command::Router { listen } => runtime()?.block_on(run_router(listen)),
+        Command::BenchLive(args) => runtime()?.block_on(run_bench_live(args)),
         Command::Calibrate(args) => run_calibrate(args),
         Command::Simulate {
             scene,
@@ -759,5 +786,165 @@ async fn run_router(listen: String) -> Result<()> {
         .close()
         .await
         .map_err(|e| anyhow::anyhow!("closing the zenoh router: {e}"))?;
+    Ok(())
+}
+
+fn percentile(sorted: &[f64], q: f64) -> f64 {
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
+    let k = ((sorted.len() - 1) as f64 * q).round() as usize;
+    sorted[k.min(sorted.len() - 1)]
+}
+
+async fn run_bench_live(args: BenchLiveArgs) -> Result<()> {
+    let scene = Scene::load(&args.scene)?;
+    anyhow::ensure!(args.seconds > 2.0 * args.step, "--seconds must cover a few steps");
+    let mut table = String::from(
+        "| burgers | steps measured | overruns | step wall p50 (ms) | step wall p99 (ms) | latency p50 (ms) | latency p99 (ms) | predictions |\n|---|---|---|---|---|---|---|---|\n",
+    );
+    for &n in &args.hobs {
+        eprintln!(
+            "bench-live: {n} burgers for {} s at one step per {} s",
+            args.seconds, args.step
+        );
+        let session = open_session(&ZenohArgs::default()).await?;
+        let prefix = format!("bench{n}/");
+        let config = hobtwin::service::ServeConfig {
+            prefix: prefix.clone(),
+            hobs: "*".into(),
+            scenes: std::collections::BTreeMap::from([(scene.name.clone(), scene.clone())]),
+            default_scene: scene.name.clone(),
+            step_s: args.step,
+            speed: 1.0,
+            stale_after_s: 5.0,
+            idle_timeout_s: 600.0,
+        };
+        // Send times of the pan samples, by source time (shared by every hob of one tick).
+        let sent: std::sync::Arc<std::sync::Mutex<std::collections::HashMap<u64, std::time::Instant>>> =
+            Default::default();
+        let latencies: std::sync::Arc<std::sync::Mutex<Vec<f64>>> = Default::default();
+        let subscriber = session
+            .declare_subscriber(format!("{prefix}twin/*/core_temperature"))
+            .await
+            .map_err(|e| anyhow::anyhow!("subscribing: {e}"))?;
+        let listener = {
+            let (sent, latencies) = (sent.clone(), latencies.clone());
+            tokio::spawn(async move {
+                while let Ok(s) = subscriber.recv_async().await {
+                    let Ok(p) = serde_json::from_slice::<hobtwin::payload::CoreTemperature>(&s.payload().to_bytes())
+                    else {
+                        continue;
+                    };
+                    let key = (p.source_time_s * 1e3).round() as u64;
+                    if let Some(t) = sent.lock().expect("lock").get(&key) {
+                        latencies.lock().expect("lock").push(t.elapsed().as_secs_f64());
+                    }
+                }
+            })
+        };
+        let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
+        let service = {
+            let session = session.clone();
+            tokio::spawn(async move {
+                hobtwin::service::run(&session, config, async {
+                    let _ = stop_rx.await;
+                })
+                .await
+            })
+        };
+        // Let the service declare its subscribers before the first sample.
+        tokio::time::sleep(std::time::Duration::from_secs(1)).await;
+        // The pan as a hob at F2 holds it: 137 °C with a slow ripple, 2 samples per second; the
+        // burgers are placed evenly over the warm-up.
+        let start = std::time::Instant::now();
+        let mut ticker = tokio::time::interval(std::time::Duration::from_millis(500));
+        let mut k = 1u64;
+        let mut placed = 0usize;
+        let mut measuring_from_step = None;
+        while start.elapsed().as_secs_f64() < args.warmup + args.seconds {
+            ticker.tick().await;
+            let t = k as f64 * 0.5;
+            k += 1;
+            let elapsed = start.elapsed().as_secs_f64();
+            let due = if args.warmup > 0.0 {
+                ((elapsed / args.warmup).min(1.0) * n as f64).ceil() as usize
+            } else {
+                n
+            };
+            while placed < due.min(n) {
+                let key = format!("{prefix}hob/h{placed}/");
+                let pan = serde_json::to_vec(&hobtwin::payload::PanTemperature {
+                    temperature_c: 137.0,
+                    source_time_s: t - 0.25,
+                })?;
+                session
+                    .put(format!("{key}pan/temperature"), pan)
+                    .await
+                    .map_err(|e| anyhow::anyhow!("{e}"))?;
+                let event = serde_json::to_vec(&hobtwin::payload::Event {
+                    event: hobtwin::payload::EventKind::Placed,
+                    scene: Some(scene.name.clone()),
+                    source_time_s: t - 0.25,
+                })?;
+                session
+                    .put(format!("{key}event"), event)
+                    .await
+                    .map_err(|e| anyhow::anyhow!("{e}"))?;
+                placed += 1;
+            }
+            if elapsed >= args.warmup && measuring_from_step.is_none() {
+                measuring_from_step = Some(k);
+            }
+            if measuring_from_step.is_some() {
+                sent.lock()
+                    .expect("lock")
+                    .insert((t * 1e3).round() as u64, std::time::Instant::now());
+            }
+            let pan_c = 137.0 + 0.5 * (t / 20.0).sin();
+            let bytes = serde_json::to_vec(&hobtwin::payload::PanTemperature {
+                temperature_c: pan_c,
+                source_time_s: t,
+            })?;
+            for i in 0..placed {
+                session
+                    .put(format!("{prefix}hob/h{i}/pan/temperature"), bytes.clone())
+                    .await
+                    .map_err(|e| anyhow::anyhow!("{e}"))?;
+            }
+        }
+        let _ = stop_tx.send(());
+        let report = service.await.context("the service task")??;
+        listener.abort();
+        // Steps after the warm-up, and those that took longer than a step.
+        let warm = ((args.warmup + 1.0) / args.step).ceil() as usize;
+        let measured: Vec<f64> = report.step_wall_s.iter().skip(warm).copied().collect();
+        let late = measured.iter().filter(|&&w| w > args.step).count();
+        let mut walls = measured.clone();
+        walls.sort_by(|a, b| a.total_cmp(b));
+        let mut lat = latencies.lock().expect("lock").clone();
+        lat.sort_by(|a, b| a.total_cmp(b));
+        let row = format!(
+            "| {n} | {} | {} ({} in the warm-up) | {:.1} | {:.1} | {:.1} | {:.1} | {} |\n",
+            measured.len(),
+            late,
+            report.overruns.saturating_sub(late as u64),
+            1e3 * percentile(&walls, 0.5),
+            1e3 * percentile(&walls, 0.99),
+            1e3 * percentile(&lat, 0.5),
+            1e3 * percentile(&lat, 0.99),
+            lat.len()
+        );
+        eprint!("{row}");
+        table.push_str(&row);
+        session.close().await.map_err(|e| anyhow::anyhow!("closing: {e}"))?;
+    }
+    emit(&format!(
+        "#### Live benchmark: {} on one process, one step per {} s (latency: pan sample sent → prediction received, including the hold until the next step)\n\n{table}",
+        scene.name, args.step
+    ))?;
+    if let Some(path) = args.markdown {
+        std::fs::write(&path, table).with_context(|| format!("writing {}", path.display()))?;
+    }
     Ok(())
 }

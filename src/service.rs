@@ -64,6 +64,8 @@ pub struct ServeReport {
     pub overruns: u64,
     pub hobs_served: usize,
     pub rejected_inputs: u64,
+    /// Wall time of each step: taking the inputs, solving every twin, publishing (s).
+    pub step_wall_s: Vec<f64>,
 }
 
 /// `twin/{id}/status`.
@@ -81,7 +83,8 @@ pub struct Status {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub last_rejection: Option<String>,
     pub overruns: u64,
-    /// Simulated seconds advanced per wall second over the last step.
+    /// Simulated seconds the last step advanced per wall second it took to solve: the headroom
+    /// over real time (null before the first step).
     pub real_time_factor: f64,
     pub scene: String,
     /// The serving process's Zenoh session id: one per twin, so a fleet can tell who serves a hob.
@@ -285,7 +288,6 @@ pub async fn run(
     let mut ticker = tokio::time::interval_at(tokio::time::Instant::now() + period, period);
     ticker.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
     let mut done_ticks: u64 = 0;
-    let mut last_step_wall = Instant::now();
     tokio::pin!(shutdown);
     loop {
         tokio::select! {
@@ -304,13 +306,15 @@ pub async fn run(
                 done_ticks = due;
                 let dt = ticks as f64 * config.step_s;
                 let now_s = service_time(start, &config);
+                let began = Instant::now();
                 take_inbox(&config, session, &inbox, &mut twins, &mut models, &mut report, now_s).await;
                 step_all(&mut twins, dt).await;
                 report.steps += 1;
-                let wall = last_step_wall.elapsed().as_secs_f64();
-                last_step_wall = Instant::now();
-                let factor = if wall > 0.0 { dt / wall } else { f64::INFINITY };
+                // Simulated time per wall time spent solving: the headroom over real time.
+                let solve_s = began.elapsed().as_secs_f64();
+                let factor = if solve_s > 0.0 { dt / solve_s } else { f64::INFINITY };
                 publish_all(&config, session, &twins, now_s, report.overruns, factor).await;
+                report.step_wall_s.push(began.elapsed().as_secs_f64());
                 twins.retain(|_, h| h.last_input.elapsed().as_secs_f64() < config.idle_timeout_s);
                 report.hobs_served = report.hobs_served.max(twins.len());
             }

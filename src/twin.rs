@@ -160,6 +160,9 @@ const JACOBIAN_REUSE_CONTRACTION: f64 = 0.2;
 /// Water below this (kg/m³) after a multistep step triggers a backward-Euler redo.
 const POSITIVITY_TOLERANCE_KG_M3: f64 = 1e-9;
 
+/// Largest ratio of consecutive steps: BDF2 with variable steps is zero-stable below 1 + √2.
+const MAX_STEP_RATIO: f64 = 2.0;
+
 /// Shortest step a failed step is retried with (s); below it the failure is reported.
 const MIN_RETRY_STEP_S: f64 = 1e-4;
 
@@ -1140,12 +1143,14 @@ impl Twin {
         let time = &model.scene.time;
         let mut remaining = dt_s;
         while remaining > 1e-12 * dt_s {
-            let mut target = self.state.next_step_s;
+            // Equal pieces near the desired step (rounded to the nearest count, so that a call of
+            // 1 s does not lock into two steps of 0.5 s), within the largest step and within
+            // BDF2's variable-step zero-stability (ratio < 1 + √2; kept ≤ 2).
+            let mut pieces = (remaining / self.state.next_step_s).round().max(1.0);
+            pieces = pieces.max((remaining / time.max_step_s - 1e-9).ceil());
             if self.state.steps_since_restart > 0 {
-                // Keep BDF2's step ratio inside its zero-stability bound.
-                target = target.min(time.step_growth.max(1.0) * self.state.last_step_s);
+                pieces = pieces.max((remaining / (MAX_STEP_RATIO * self.state.last_step_s) - 1e-9).ceil());
             }
-            let pieces = (remaining / target - 1e-9).ceil().max(1.0);
             let h = remaining / pieces;
             match self.substep(h, inputs) {
                 Ok(()) => {
