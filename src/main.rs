@@ -671,28 +671,26 @@ async fn run_demo(args: DemoArgs) -> Result<()> {
         String,
         serde_json::Value,
     >::new()));
-    let subscriber = session
+    // Callbacks: they never block zenoh; they only file the latest value of each topic.
+    let file_latest =
+        |view: std::sync::Arc<std::sync::Mutex<std::collections::BTreeMap<String, serde_json::Value>>>| {
+            move |sample: zenoh::sample::Sample| {
+                let key = sample.key_expr().as_str().rsplit('/').next().unwrap_or("").to_string();
+                if let Ok(v) = serde_json::from_slice::<serde_json::Value>(&sample.payload().to_bytes()) {
+                    view.lock().expect("view lock").insert(key, v);
+                }
+            }
+        };
+    let twin_outputs = session
         .declare_subscriber("twin/demo/*")
+        .callback(file_latest(latest.clone()))
         .await
         .map_err(|e| anyhow::anyhow!("subscribing: {e}"))?;
     let power = session
         .declare_subscriber("hob/demo/power")
+        .callback(file_latest(latest.clone()))
         .await
         .map_err(|e| anyhow::anyhow!("subscribing: {e}"))?;
-    let view = latest.clone();
-    let listener = tokio::spawn(async move {
-        loop {
-            let sample = tokio::select! {
-                Ok(s) = subscriber.recv_async() => s,
-                Ok(s) = power.recv_async() => s,
-                else => break,
-            };
-            let key = sample.key_expr().as_str().rsplit('/').next().unwrap_or("").to_string();
-            if let Ok(v) = serde_json::from_slice::<serde_json::Value>(&sample.payload().to_bytes()) {
-                view.lock().expect("view lock").insert(key, v);
-            }
-        }
-    });
     eprintln!(
         "demo: {} at {} on the emulated hob, the twin following its pan thermocouple, {}× real time",
         scene.name, args.level, args.speed
@@ -747,7 +745,8 @@ async fn run_demo(args: DemoArgs) -> Result<()> {
     let _ = stop_tx.send(());
     let report = service.await.context("the twin task")??;
     printer.abort();
-    listener.abort();
+    drop(twin_outputs);
+    drop(power);
     let v = latest.lock().expect("view lock").clone();
     if interactive {
         eprintln!();
@@ -824,24 +823,23 @@ async fn run_bench_live(args: BenchLiveArgs) -> Result<()> {
         let sent: std::sync::Arc<std::sync::Mutex<std::collections::HashMap<u64, std::time::Instant>>> =
             Default::default();
         let latencies: std::sync::Arc<std::sync::Mutex<Vec<f64>>> = Default::default();
-        let subscriber = session
-            .declare_subscriber(format!("{prefix}twin/*/core_temperature"))
-            .await
-            .map_err(|e| anyhow::anyhow!("subscribing: {e}"))?;
+        // A callback: it never blocks zenoh (a full FIFO would stall the session's publishers).
         let listener = {
             let (sent, latencies) = (sent.clone(), latencies.clone());
-            tokio::spawn(async move {
-                while let Ok(s) = subscriber.recv_async().await {
+            session
+                .declare_subscriber(format!("{prefix}twin/*/core_temperature"))
+                .callback(move |s| {
                     let Ok(p) = serde_json::from_slice::<hobtwin::payload::CoreTemperature>(&s.payload().to_bytes())
                     else {
-                        continue;
+                        return;
                     };
                     let key = (p.source_time_s * 1e3).round() as u64;
                     if let Some(t) = sent.lock().expect("lock").get(&key) {
                         latencies.lock().expect("lock").push(t.elapsed().as_secs_f64());
                     }
-                }
-            })
+                })
+                .await
+                .map_err(|e| anyhow::anyhow!("subscribing: {e}"))?
         };
         let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
         let service = {
@@ -915,7 +913,7 @@ async fn run_bench_live(args: BenchLiveArgs) -> Result<()> {
         }
         let _ = stop_tx.send(());
         let report = service.await.context("the service task")??;
-        listener.abort();
+        drop(listener);
         // Steps after the warm-up, and those that took longer than a step.
         let warm = ((args.warmup + 1.0) / args.step).ceil() as usize;
         let measured: Vec<f64> = report.step_wall_s.iter().skip(warm).copied().collect();

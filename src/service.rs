@@ -135,22 +135,21 @@ pub fn measured_pan_scene(scene: &Scene, pan_c: f64) -> Scene {
     s
 }
 
-/// Subscribes to one input topic of the served hobs and files what arrives.
-async fn spawn_input(
+/// Subscribes to one input topic of the served hobs and files what arrives. The callback runs on
+/// zenoh's threads and only parses and files under a short lock: it never blocks zenoh (a full
+/// FIFO handler would stall every publisher of the session) and never calls zenoh.
+async fn declare_input(
     session: &Session,
     key: String,
     prefix: String,
     inbox: Inbox,
     file: fn(&mut HobInbox, &[u8]) -> Result<(), String>,
-) -> anyhow::Result<tokio::task::JoinHandle<()>> {
-    let subscriber = session
+) -> anyhow::Result<zenoh::pubsub::Subscriber<()>> {
+    session
         .declare_subscriber(key.clone())
-        .await
-        .map_err(|e| anyhow::anyhow!("subscribing to {key}: {e}"))?;
-    Ok(tokio::spawn(async move {
-        while let Ok(sample) = subscriber.recv_async().await {
+        .callback(move |sample| {
             let key = sample.key_expr().as_str();
-            let Some(id) = hob_id(&prefix, key) else { continue };
+            let Some(id) = hob_id(&prefix, key) else { return };
             let bytes = sample.payload().to_bytes();
             let mut inbox = inbox.lock().expect("inbox lock");
             let hob = inbox.entry(id.to_string()).or_default();
@@ -159,8 +158,9 @@ async fn spawn_input(
                 tracing::warn!(hob = id, key, %reason, "input rejected");
                 hob.rejections.push(format!("{key}: {reason}"));
             }
-        }
-    }))
+        })
+        .await
+        .map_err(|e| anyhow::anyhow!("subscribing to {key}: {e}"))
 }
 
 fn file_pan(hob: &mut HobInbox, bytes: &[u8]) -> Result<(), String> {
@@ -251,7 +251,7 @@ pub async fn run(
     let inbox: Inbox = Arc::default();
     let prefix = config.prefix.clone();
     let hobs = &config.hobs;
-    let mut tasks = Vec::new();
+    let mut subscribers = Vec::new();
     for (topic, file) in [
         (
             "pan/temperature",
@@ -262,22 +262,19 @@ pub async fn run(
         ("event", file_event),
     ] {
         let key = config.key(&format!("hob/{hobs}/{topic}"));
-        tasks.push(spawn_input(session, key, prefix.clone(), inbox.clone(), file).await?);
+        subscribers.push(declare_input(session, key, prefix.clone(), inbox.clone(), file).await?);
     }
     // Queries are answered by the loop that owns the twins.
     let (query_tx, mut query_rx) = tokio::sync::mpsc::unbounded_channel::<Query>();
     let queryable_key = config.key(&format!("twin/{hobs}/state"));
     let queryable = session
         .declare_queryable(queryable_key.clone())
+        .callback(move |query| {
+            // Unbounded: never blocks zenoh's thread.
+            let _ = query_tx.send(query);
+        })
         .await
         .map_err(|e| anyhow::anyhow!("declaring {queryable_key}: {e}"))?;
-    tasks.push(tokio::spawn(async move {
-        while let Ok(query) = queryable.recv_async().await {
-            if query_tx.send(query).is_err() {
-                break;
-            }
-        }
-    }));
 
     // Models are built once per scene and shared by every twin of it.
     let mut models: HashMap<String, Arc<Model>> = HashMap::new();
@@ -320,7 +317,7 @@ pub async fn run(
             }
         }
     }
-    // Final status, then stop the input tasks.
+    // Final status, then undeclare the inputs.
     publish_all(
         &config,
         session,
@@ -330,9 +327,8 @@ pub async fn run(
         0.0,
     )
     .await;
-    for t in tasks {
-        t.abort();
-    }
+    drop(queryable);
+    drop(subscribers);
     report.rejected_inputs = twins.values().map(|h| h.rejected).sum();
     Ok(report)
 }

@@ -40,14 +40,17 @@ async fn session_pair() -> (zenoh::Session, zenoh::Session) {
 /// Collects every sample on `key` as (key, JSON text).
 async fn collect(session: &zenoh::Session, key: String) -> Arc<Mutex<Vec<(String, String)>>> {
     let seen = Arc::new(Mutex::new(Vec::new()));
-    let sub = session.declare_subscriber(key).await.unwrap();
     let out = seen.clone();
-    tokio::spawn(async move {
-        while let Ok(s) = sub.recv_async().await {
+    // A callback never blocks zenoh; the subscriber lives as long as the session (background).
+    session
+        .declare_subscriber(key)
+        .callback(move |s| {
             let text = s.payload().try_to_string().map(|t| t.to_string()).unwrap_or_default();
             out.lock().unwrap().push((s.key_expr().as_str().to_string(), text));
-        }
-    });
+        })
+        .background()
+        .await
+        .unwrap();
     seen
 }
 
