@@ -20,6 +20,9 @@
 //!   `Twin::step`), [`simulate`] (offline runs, CSV), [`bench`] (refinement studies and timing),
 //!   [`calibrate`] (fitting parameters to measured outcomes), [`analytical`] (closed-form
 //!   reference solutions).
+//! - Live: [`payload`] (the Zenoh topics' JSON and its validation), [`service`] (the live twin's
+//!   library `run` with an injected shutdown: a twin per hob, wall-clock steps), [`emulator`] (the
+//!   hob controller emulator).
 
 // FE kernels index shape functions, nodes and local matrices in lockstep; index loops say that best.
 #![allow(clippy::needless_range_loop)]
