@@ -33,6 +33,8 @@ pub struct EmulatorConfig {
     pub noise_k: f64,
     /// Objective pan temperature to start with (°C); the scene's otherwise.
     pub target_c: Option<f64>,
+    /// Publish the pan thermocouple (a hob that only reports its power: false).
+    pub publish_pan: bool,
 }
 
 /// One published pan sample, as the emulator sent it.
@@ -142,7 +144,9 @@ pub async fn run(
                 }
                 let o = twin.outputs();
                 let pan_c = o.pan_sensor_c + config.noise_k * noise.gaussian();
-                put(session, key("pan/temperature"), &PanTemperature { temperature_c: pan_c, source_time_s: clock }).await?;
+                if config.publish_pan {
+                    put(session, key("pan/temperature"), &PanTemperature { temperature_c: pan_c, source_time_s: clock }).await?;
+                }
                 put(session, key("power"), &Power { power_w: o.power_w.max(0.0), source_time_s: clock }).await?;
                 report.samples.push(SentSample { source_time_s: clock, pan_c, power_w: o.power_w, core_c: o.core_c });
                 // Up to the next grid point after the wall clock's simulated time.

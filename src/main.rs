@@ -628,6 +628,7 @@ fn emulator_config(
         speed,
         noise_k: noise,
         target_c: Some(level_c(level)?),
+        publish_pan: true,
     })
 }
 

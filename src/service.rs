@@ -111,14 +111,51 @@ type Inbox = Arc<Mutex<HashMap<String, HobInbox>>>;
 struct HobTwin {
     scene: String,
     twin: Option<Twin>,
-    /// Service step at which the pan temperature was last refreshed.
+    /// What drives `twin`.
+    mode: InputMode,
+    /// Service time at which the pan temperature (power) was last refreshed (s).
     pan_seen_at_s: f64,
+    power_seen_at_s: f64,
+    /// (value, source time s)
     last_pan: Option<(f64, f64)>,
+    last_power: Option<(f64, f64)>,
     rejected: u64,
     last_rejection: Option<String>,
     failed: Option<String>,
     _alive: Option<LivelinessToken>,
     last_input: Instant,
+}
+
+/// What drives a hob's twin, chosen from what the hob publishes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum InputMode {
+    /// The pan thermocouple is the contact temperature: no pan or controller simulated.
+    MeasuredPan,
+    /// Power only: the scene's pan is simulated, heated by the measured power from switch-on.
+    MeasuredPower,
+}
+
+/// The model of `scene` for `mode`, built once per (scene, mode) off the async executor.
+async fn model_for(
+    models: &mut HashMap<String, Arc<Model>>,
+    name: &str,
+    scene: &Scene,
+    mode: InputMode,
+) -> Result<Arc<Model>, String> {
+    let key = format!("{name}/{mode:?}");
+    if let Some(m) = models.get(&key) {
+        return Ok(m.clone());
+    }
+    let scene = match mode {
+        InputMode::MeasuredPan => measured_pan_scene(scene, scene.product.initial_temperature_c),
+        InputMode::MeasuredPower => scene.clone(),
+    };
+    let model = tokio::task::spawn_blocking(move || Model::new(scene).map(Arc::new))
+        .await
+        .map_err(|e| format!("model build: {e}"))?
+        .map_err(|e| format!("scene '{name}': {e}"))?;
+    models.insert(key, model.clone());
+    Ok(model)
 }
 
 /// The hob id in `{prefix}hob/{id}/…`.
@@ -383,8 +420,11 @@ async fn take_inbox(
                 HobTwin {
                     scene: config.default_scene.clone(),
                     twin: None,
+                    mode: InputMode::MeasuredPan,
                     pan_seen_at_s: f64::NEG_INFINITY,
+                    power_seen_at_s: f64::NEG_INFINITY,
                     last_pan: None,
+                    last_power: None,
                     rejected: 0,
                     last_rejection: None,
                     failed: None,
@@ -406,6 +446,23 @@ async fn take_inbox(
             hob.last_pan = Some(p);
             hob.pan_seen_at_s = now_s;
         }
+        if let Some(p) = new.power {
+            hob.last_power = Some(p);
+            hob.power_seen_at_s = now_s;
+            // A hob that publishes power but no pan temperature: simulate its pan from switch-on.
+            if hob.twin.is_none() && hob.last_pan.is_none() {
+                let name = config.default_scene.clone();
+                let scene = &config.scenes[&name];
+                match model_for(models, &name, scene, InputMode::MeasuredPower).await {
+                    Ok(model) => {
+                        hob.twin = Some(Twin::from_model(model));
+                        hob.mode = InputMode::MeasuredPower;
+                        hob.scene = name;
+                    }
+                    Err(e) => hob.failed = Some(e),
+                }
+            }
+        }
         for event in new.events {
             match event.event {
                 EventKind::Placed => {
@@ -419,33 +476,32 @@ async fn take_inbox(
                         ));
                         continue;
                     };
-                    let pan_c = hob.last_pan.map_or(scene.product.initial_temperature_c, |p| p.0);
-                    let model = match models.get(&name) {
-                        Some(m) => Ok(m.clone()),
-                        None => {
-                            // Building a model (mesh, symbolic factorisations) is solver work.
-                            let scene = measured_pan_scene(scene, pan_c);
-                            tokio::task::spawn_blocking(move || Model::new(scene).map(Arc::new))
-                                .await
-                                .unwrap_or_else(|e| {
-                                    Err(crate::twin::TwinError::InvalidInput(format!("model build: {e}")))
-                                })
-                        }
+                    // Power only, and the pan already simulated since switch-on: place on it.
+                    let power_twin = hob.mode == InputMode::MeasuredPower
+                        && hob.last_pan.is_none()
+                        && hob.scene == name
+                        && hob.twin.as_ref().is_some_and(|t| t.state().placed_at_s.is_none());
+                    let twin = if power_twin {
+                        Ok(hob.twin.take().expect("checked above"))
+                    } else {
+                        let mode = if hob.last_pan.is_some() || hob.last_power.is_none() {
+                            InputMode::MeasuredPan
+                        } else {
+                            InputMode::MeasuredPower
+                        };
+                        hob.mode = mode;
+                        model_for(models, &name, scene, mode).await.map(Twin::from_model)
                     };
-                    match model {
-                        Ok(model) => {
-                            models.entry(name.clone()).or_insert_with(|| model.clone());
-                            let mut twin = Twin::from_model(model);
-                            match twin.place_product() {
-                                Ok(()) => {
-                                    hob.twin = Some(twin);
-                                    hob.scene = name;
-                                    hob.failed = None;
-                                }
-                                Err(e) => hob.failed = Some(e.to_string()),
+                    match twin {
+                        Ok(mut twin) => match twin.place_product() {
+                            Ok(()) => {
+                                hob.twin = Some(twin);
+                                hob.scene = name;
+                                hob.failed = None;
                             }
-                        }
-                        Err(e) => hob.failed = Some(format!("scene '{name}': {e}")),
+                            Err(e) => hob.failed = Some(e.to_string()),
+                        },
+                        Err(e) => hob.failed = Some(e),
                     }
                 }
                 EventKind::Removed | EventKind::Reset => {
@@ -468,11 +524,18 @@ async fn take_inbox(
 async fn step_all(twins: &mut BTreeMap<String, HobTwin>, dt: f64) {
     let mut jobs: Vec<(String, Twin, Inputs)> = Vec::new();
     for (id, hob) in twins.iter_mut() {
-        if let (Some(twin), Some((pan_c, _))) = (hob.twin.take(), hob.last_pan) {
-            let inputs = Inputs {
+        let inputs = match (hob.mode, hob.last_pan, hob.last_power) {
+            (InputMode::MeasuredPan, Some((pan_c, _)), _) => Inputs {
                 pan_temperature_k: Some(pan_c + ZERO_CELSIUS_K),
                 ..Inputs::default()
-            };
+            },
+            (InputMode::MeasuredPower, _, Some((power_w, _))) => Inputs {
+                power_w: Some(power_w),
+                ..Inputs::default()
+            },
+            _ => continue,
+        };
+        if let Some(twin) = hob.twin.take() {
             jobs.push((id.clone(), twin, inputs));
         }
     }
@@ -510,10 +573,16 @@ async fn step_all(twins: &mut BTreeMap<String, HobTwin>, dt: f64) {
 }
 
 fn status_of(hob: &HobTwin, service: &str, now_s: f64, stale_after_s: f64, overruns: u64, factor: f64) -> Status {
-    let stale = now_s - hob.pan_seen_at_s > stale_after_s;
+    let (seen, input) = match hob.mode {
+        InputMode::MeasuredPan => (hob.pan_seen_at_s, "pan/temperature"),
+        InputMode::MeasuredPower => (hob.power_seen_at_s, "power"),
+    };
+    let stale = now_s - seen > stale_after_s;
+    let placed = hob.twin.as_ref().is_some_and(|t| t.state().placed_at_s.is_some());
     let health = match (&hob.failed, &hob.twin, stale) {
         (Some(_), _, _) => "failed",
         (None, None, _) => "waiting",
+        (None, Some(_), _) if !placed => "waiting",
         (None, Some(_), true) => "stale",
         (None, Some(_), false) => "running",
     };
@@ -521,11 +590,7 @@ fn status_of(hob: &HobTwin, service: &str, now_s: f64, stale_after_s: f64, overr
         service_time_s: now_s,
         health: health.into(),
         time_s: hob.twin.as_ref().map(|t| t.outputs().time_s),
-        stale_inputs: if stale {
-            vec!["pan/temperature".into()]
-        } else {
-            Vec::new()
-        },
+        stale_inputs: if stale { vec![input.into()] } else { Vec::new() },
         rejected_inputs: hob.rejected,
         last_rejection: hob.failed.clone().or_else(|| hob.last_rejection.clone()),
         overruns,
@@ -566,7 +631,13 @@ async fn publish_all(
         put_json(session, config.key(&format!("twin/{id}/status")), &status).await;
         let Some(twin) = &hob.twin else { continue };
         let o = twin.outputs();
-        let source_time_s = hob.last_pan.map_or(f64::NAN, |p| p.1);
+        if !o.placed {
+            continue; // a power-driven pan preheating: nothing cooks yet
+        }
+        let source_time_s = match hob.mode {
+            InputMode::MeasuredPan => hob.last_pan.map_or(f64::NAN, |p| p.1),
+            InputMode::MeasuredPower => hob.last_power.map_or(f64::NAN, |p| p.1),
+        };
         put_json(
             session,
             config.key(&format!("twin/{id}/core_temperature")),

@@ -113,6 +113,7 @@ async fn two_shards_serve_four_hobs_and_survive_each_other() {
                 speed: 40.0,
                 noise_k: 0.0,
                 target_c: None,
+                publish_pan: true,
             };
             let session = session.clone();
             tokio::spawn(async move { emulator::run(&session, config, std::future::pending()).await })

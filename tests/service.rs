@@ -103,6 +103,7 @@ async fn twin_follows_the_emulator_and_matches_an_offline_run() {
             speed: 100.0,
             noise_k: 0.0,
             target_c: None,
+            publish_pan: true,
         },
         std::future::pending(),
     )
@@ -113,7 +114,7 @@ async fn twin_follows_the_emulator_and_matches_an_offline_run() {
     let (report, a) = service.await.unwrap().unwrap();
     // Overruns are allowed here (a shared machine at 100×): the step after one takes the skipped
     // time, and the offline run below steps over the same intervals.
-    println!("{report:?}");
+    println!("service: {} steps, {} overruns", report.steps, report.overruns);
 
     let published: Vec<CoreTemperature> = cores
         .lock()
@@ -237,6 +238,84 @@ async fn bad_inputs_are_reported_and_survived() {
     let latest: CoreTemperature = serde_json::from_str(&cores.last().unwrap().1).unwrap();
     assert!(latest.time_s > first.time_s, "the twin kept stepping");
     assert_eq!(latest.source_time_s, 3.0, "the last good sample drives it");
+    a.close().await.unwrap();
+    b.close().await.unwrap();
+}
+
+/// Goal: a hob that publishes only its power gets a twin that simulates the pan from switch-on,
+/// driven by that power, and predicts what the emulated product does (same model: within 0.5 °C).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn power_only_hob_drives_a_simulated_pan() {
+    let (a, b) = session_pair().await;
+    let prefix = "t-power/";
+    let cores = collect(&b, format!("{prefix}twin/h3/core_temperature")).await;
+    let statuses = collect(&b, format!("{prefix}twin/h3/status")).await;
+    let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
+    let service = {
+        let mut config = serve_config(prefix);
+        config.speed = 50.0;
+        tokio::spawn(async move {
+            service::run(&a, config, async {
+                let _ = stop_rx.await;
+            })
+            .await
+            .map(|r| (r, a))
+        })
+    };
+    tokio::time::sleep(Duration::from_millis(200)).await;
+    let emulated = emulator::run(
+        &b,
+        EmulatorConfig {
+            prefix: prefix.into(),
+            hob_id: "h3".into(),
+            scene: short_burger(),
+            scene_name: "burger-f2".into(),
+            sample_interval_s: 0.5,
+            speed: 50.0,
+            noise_k: 0.0,
+            target_c: None,
+            publish_pan: false,
+        },
+        std::future::pending(),
+    )
+    .await
+    .unwrap();
+    tokio::time::sleep(Duration::from_millis(200)).await;
+    stop_tx.send(()).unwrap();
+    let (_report, a) = service.await.unwrap().unwrap();
+    let published: Vec<CoreTemperature> = cores
+        .lock()
+        .unwrap()
+        .iter()
+        .map(|(_, t)| serde_json::from_str(t).unwrap())
+        .collect();
+    assert!(published.len() > 60, "only {} core temperatures", published.len());
+    // Compare at a common cooking time: the emulated product at the same time since placement.
+    let placed = emulated.placed_at_s.unwrap();
+    let mut worst: f64 = 0.0;
+    for p in published.iter().filter(|p| p.time_s <= 115.0) {
+        let e = emulated
+            .samples
+            .iter()
+            .min_by(|x, y| {
+                ((x.source_time_s - placed) - p.time_s)
+                    .abs()
+                    .total_cmp(&((y.source_time_s - placed) - p.time_s).abs())
+            })
+            .unwrap();
+        if ((e.source_time_s - placed) - p.time_s).abs() < 0.26 {
+            worst = worst.max((e.core_c - p.core_c).abs());
+        }
+    }
+    println!("power-only twin against the emulated product: largest core difference {worst:.3} °C");
+    assert!(worst < 0.5, "core differs by {worst} °C");
+    let statuses = statuses.lock().unwrap().clone();
+    let running: Vec<Status> = statuses.iter().map(|(_, t)| serde_json::from_str(t).unwrap()).collect();
+    assert!(
+        running.iter().any(|s| s.health == "waiting"),
+        "preheating is reported as waiting"
+    );
+    assert!(running.iter().any(|s| s.health == "running"));
     a.close().await.unwrap();
     b.close().await.unwrap();
 }
