@@ -122,6 +122,8 @@ struct HobTwin {
     rejected: u64,
     last_rejection: Option<String>,
     failed: Option<String>,
+    /// A `removed` event arrived: dropped after this step.
+    removed: bool,
     _alive: Option<LivelinessToken>,
     last_input: Instant,
 }
@@ -349,7 +351,7 @@ pub async fn run(
                 let factor = if solve_s > 0.0 { dt / solve_s } else { f64::INFINITY };
                 publish_all(&config, session, &twins, now_s, report.overruns, factor).await;
                 report.step_wall_s.push(began.elapsed().as_secs_f64());
-                twins.retain(|_, h| h.last_input.elapsed().as_secs_f64() < config.idle_timeout_s);
+                twins.retain(|_, h| !h.removed && h.last_input.elapsed().as_secs_f64() < config.idle_timeout_s);
                 report.hobs_served = report.hobs_served.max(twins.len());
             }
         }
@@ -397,7 +399,7 @@ async fn take_inbox(
                         target_c: h.target_c.take(),
                         events: std::mem::take(&mut h.events),
                         rejections: std::mem::take(&mut h.rejections),
-                        last_input: h.last_input,
+                        last_input: h.last_input.take(),
                         ..HobInbox::default()
                     },
                 )
@@ -428,6 +430,7 @@ async fn take_inbox(
                     rejected: 0,
                     last_rejection: None,
                     failed: None,
+                    removed: false,
                     _alive: alive,
                     last_input: Instant::now(),
                 },
@@ -504,7 +507,14 @@ async fn take_inbox(
                         Err(e) => hob.failed = Some(e),
                     }
                 }
-                EventKind::Removed | EventKind::Reset => {
+                EventKind::Removed => {
+                    // The cook is over: the hob's twin goes (its liveliness token with it) after
+                    // this step's final status; a new input starts a new one.
+                    hob.twin = None;
+                    hob.failed = None;
+                    hob.removed = true;
+                }
+                EventKind::Reset => {
                     hob.twin = None;
                     hob.failed = None;
                 }

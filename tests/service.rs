@@ -281,8 +281,18 @@ async fn power_only_hob_drives_a_simulated_pan() {
     .await
     .unwrap();
     tokio::time::sleep(Duration::from_millis(200)).await;
+    // The emulator ended with `removed`: the hob's twin is gone, and its liveliness token.
+    let alive: Vec<_> = b
+        .liveliness()
+        .get(format!("{prefix}twin/h3/alive"))
+        .await
+        .unwrap()
+        .into_iter()
+        .collect();
+    assert!(alive.is_empty(), "the twin is still alive after removal");
     stop_tx.send(()).unwrap();
-    let (_report, a) = service.await.unwrap().unwrap();
+    let (report, a) = service.await.unwrap().unwrap();
+    assert_eq!(report.hobs_served, 1);
     let published: Vec<CoreTemperature> = cores
         .lock()
         .unwrap()
