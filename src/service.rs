@@ -570,13 +570,16 @@ async fn step_all(twins: &mut BTreeMap<String, HobTwin>, dt: f64) {
         let Ok(batch) = batch else { continue };
         for (id, twin, result) in batch {
             if let Some(hob) = twins.get_mut(&id) {
+                // A failed step keeps the twin (never a dead twin): it is reported as failed
+                // and tried again at the next step with the inputs then.
                 match result {
-                    Ok(_) => hob.twin = Some(twin),
+                    Ok(_) => hob.failed = None,
                     Err(e) => {
-                        tracing::error!(hob = id, "twin failed: {e}");
+                        tracing::error!(hob = id, "twin step failed: {e}");
                         hob.failed = Some(e);
                     }
                 }
+                hob.twin = Some(twin);
             }
         }
     }
