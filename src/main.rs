@@ -152,6 +152,9 @@ struct ServeArgs {
     /// Report the pan temperature stale after this many simulated seconds without a sample.
     #[arg(long, default_value_t = 5.0)]
     stale_after: f64,
+    /// What drives the twins: the pan thermocouple if published, else the power (auto); or fix it.
+    #[arg(long, value_enum, default_value_t = hobtwin::service::InputChoice::Auto)]
+    input: hobtwin::service::InputChoice,
 }
 
 #[derive(clap::Args)]
@@ -596,6 +599,7 @@ async fn run_serve(args: ServeArgs) -> Result<()> {
         speed: args.speed,
         stale_after_s: args.stale_after,
         idle_timeout_s: 600.0,
+        input: args.input,
     };
     let report = hobtwin::service::run(&session, config, shutdown_signal()).await;
     session
@@ -667,6 +671,7 @@ async fn run_demo(args: DemoArgs) -> Result<()> {
         speed: args.speed,
         stale_after_s: 5.0,
         idle_timeout_s: 600.0,
+        input: hobtwin::service::InputChoice::Auto,
     };
     let latest = std::sync::Arc::new(std::sync::Mutex::new(std::collections::BTreeMap::<
         String,
@@ -819,6 +824,7 @@ async fn run_bench_live(args: BenchLiveArgs) -> Result<()> {
             speed: 1.0,
             stale_after_s: 5.0,
             idle_timeout_s: 600.0,
+            input: hobtwin::service::InputChoice::Auto,
         };
         // Send times of the pan samples, by source time (shared by every hob of one tick).
         let sent: std::sync::Arc<std::sync::Mutex<std::collections::HashMap<u64, std::time::Instant>>> =

@@ -49,6 +49,20 @@ pub struct ServeConfig {
     pub stale_after_s: f64,
     /// A hob with no input for this long (wall s) is dropped.
     pub idle_timeout_s: f64,
+    /// What drives the twins: chosen per hob from what arrives, or fixed.
+    pub input: InputChoice,
+}
+
+/// `--input`: what drives the twins.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum InputChoice {
+    /// The pan thermocouple if the hob publishes it, else its power.
+    #[default]
+    Auto,
+    /// Only the pan thermocouple (power samples are ignored).
+    Pan,
+    /// Only the power, with a simulated pan (pan samples are ignored).
+    Power,
 }
 
 impl ServeConfig {
@@ -453,7 +467,12 @@ async fn take_inbox(
             hob.last_power = Some(p);
             hob.power_seen_at_s = now_s;
             // A hob that publishes power but no pan temperature: simulate its pan from switch-on.
-            if hob.twin.is_none() && hob.last_pan.is_none() {
+            let power_driven = match config.input {
+                InputChoice::Auto => hob.last_pan.is_none(),
+                InputChoice::Pan => false,
+                InputChoice::Power => true,
+            };
+            if hob.twin.is_none() && power_driven {
                 let name = config.default_scene.clone();
                 let scene = &config.scenes[&name];
                 match model_for(models, &name, scene, InputMode::MeasuredPower).await {
@@ -481,16 +500,19 @@ async fn take_inbox(
                     };
                     // Power only, and the pan already simulated since switch-on: place on it.
                     let power_twin = hob.mode == InputMode::MeasuredPower
-                        && hob.last_pan.is_none()
+                        && (hob.last_pan.is_none() || config.input == InputChoice::Power)
                         && hob.scene == name
                         && hob.twin.as_ref().is_some_and(|t| t.state().placed_at_s.is_none());
                     let twin = if power_twin {
                         Ok(hob.twin.take().expect("checked above"))
                     } else {
-                        let mode = if hob.last_pan.is_some() || hob.last_power.is_none() {
-                            InputMode::MeasuredPan
-                        } else {
-                            InputMode::MeasuredPower
+                        let mode = match config.input {
+                            InputChoice::Pan => InputMode::MeasuredPan,
+                            InputChoice::Power => InputMode::MeasuredPower,
+                            InputChoice::Auto if hob.last_pan.is_some() || hob.last_power.is_none() => {
+                                InputMode::MeasuredPan
+                            }
+                            InputChoice::Auto => InputMode::MeasuredPower,
                         };
                         hob.mode = mode;
                         model_for(models, &name, scene, mode).await.map(Twin::from_model)
@@ -651,6 +673,9 @@ async fn publish_all(
             InputMode::MeasuredPan => hob.last_pan.map_or(f64::NAN, |p| p.1),
             InputMode::MeasuredPower => hob.last_power.map_or(f64::NAN, |p| p.1),
         };
+        if !source_time_s.is_finite() {
+            continue; // no input has driven it yet: no prediction to publish
+        }
         put_json(
             session,
             config.key(&format!("twin/{id}/core_temperature")),

@@ -70,6 +70,7 @@ fn serve_config(prefix: &str) -> ServeConfig {
         speed: 100.0,
         stale_after_s: 5.0,
         idle_timeout_s: 600.0,
+        input: hobtwin::service::InputChoice::Auto,
     }
 }
 
@@ -326,6 +327,56 @@ async fn power_only_hob_drives_a_simulated_pan() {
         "preheating is reported as waiting"
     );
     assert!(running.iter().any(|s| s.health == "running"));
+    a.close().await.unwrap();
+    b.close().await.unwrap();
+}
+
+/// Goal: `--input pan` ignores a power-only hob's power: its twin waits for a pan temperature and
+/// says so (stale), instead of simulating the pan.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn fixed_pan_input_ignores_power() {
+    let (a, b) = session_pair().await;
+    let prefix = "t-fixed/";
+    let cores = collect(&b, format!("{prefix}twin/h4/core_temperature")).await;
+    let statuses = collect(&b, format!("{prefix}twin/h4/status")).await;
+    let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
+    let service = {
+        let mut config = serve_config(prefix);
+        config.input = hobtwin::service::InputChoice::Pan;
+        tokio::spawn(async move {
+            service::run(&a, config, async {
+                let _ = stop_rx.await;
+            })
+            .await
+            .map(|r| (r, a))
+        })
+    };
+    tokio::time::sleep(Duration::from_millis(200)).await;
+    let put = |topic: &str, body: String| {
+        let key = format!("{prefix}hob/h4/{topic}");
+        let b = &b;
+        async move { b.put(key, body).await.unwrap() }
+    };
+    put("event", r#"{"event": "placed", "source_time_s": 0.0}"#.into()).await;
+    for k in 1..40 {
+        put(
+            "power",
+            format!(r#"{{"power_w": 800.0, "source_time_s": {}}}"#, k as f64 * 0.5),
+        )
+        .await;
+        tokio::time::sleep(Duration::from_millis(10)).await;
+    }
+    tokio::time::sleep(Duration::from_millis(200)).await;
+    stop_tx.send(()).unwrap();
+    let (_, a) = service.await.unwrap().unwrap();
+    let cores = cores.lock().unwrap().clone();
+    assert!(
+        cores.is_empty(),
+        "the twin must not cook on power when told to use the pan: {cores:?}"
+    );
+    let last: Status = serde_json::from_str(&statuses.lock().unwrap().last().unwrap().1).unwrap();
+    assert_eq!(last.health, "stale", "{last:?}");
+    assert_eq!(last.stale_inputs, vec!["pan/temperature".to_string()]);
     a.close().await.unwrap();
     b.close().await.unwrap();
 }
