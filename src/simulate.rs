@@ -158,6 +158,27 @@ pub fn simulate(scene: &Scene, mut progress: impl FnMut(f64)) -> Result<Simulati
     })
 }
 
+/// Runs `scene`'s product offline on a measured pan-temperature series, as the live twin does with
+/// a hob's thermocouple: placed at once, then stepped over each `(step_s, pan_c)` holding that pan
+/// temperature (°C). Returns the outputs after every step.
+pub fn simulate_measured_pan(scene: &Scene, series: &[(f64, f64)]) -> Result<Vec<crate::twin::Outputs>, TwinError> {
+    let first_c = series.first().map_or(scene.product.initial_temperature_c, |s| s.1);
+    let mut twin = Twin::new(crate::service::measured_pan_scene(scene, first_c))?;
+    twin.place_product()?;
+    series
+        .iter()
+        .map(|&(step_s, pan_c)| {
+            twin.step(
+                step_s,
+                &Inputs {
+                    pan_temperature_k: Some(pan_c + crate::material::ZERO_CELSIUS_K),
+                    ..Inputs::default()
+                },
+            )
+        })
+        .collect()
+}
+
 /// Writes a field snapshot as CSV: `body, r_m, z_m, temperature_c, water_kg_m3, displacement_r_m,
 /// displacement_z_m` (reference positions; the displacement is 0 in the pan and without mechanics).
 pub fn write_fields_csv(fields: &[NodeSample], out: &mut impl Write) -> std::io::Result<()> {

@@ -8,10 +8,8 @@ use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use hobtwin::emulator::{self, EmulatorConfig};
-use hobtwin::material::ZERO_CELSIUS_K;
 use hobtwin::payload::CoreTemperature;
-use hobtwin::service::{self, measured_pan_scene, ServeConfig, Status};
-use hobtwin::twin::{Inputs, Twin};
+use hobtwin::service::{self, ServeConfig, Status};
 
 fn free_port() -> u16 {
     std::net::TcpListener::bind("127.0.0.1:0")
@@ -74,8 +72,8 @@ fn serve_config(prefix: &str) -> ServeConfig {
     }
 }
 
-/// Goal: the twin's published core temperature equals an offline run of the same twin on the
-/// same pan samples (≤ 0.1 °C; in fact to round-off), with the emulator driving it at 100×.
+/// Goal: the twin's published core temperature equals `simulate_measured_pan` on the same pan
+/// samples (≤ 0.1 °C; in fact to round-off), with the emulator driving it at 100×.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn twin_follows_the_emulator_and_matches_an_offline_run() {
     let (a, b) = session_pair().await;
@@ -136,24 +134,19 @@ async fn twin_follows_the_emulator_and_matches_an_offline_run() {
         assert!((s.source_time_s - t).abs() < 1e-9, "no sample at {t} s");
         s.pan_c
     };
-    let mut twin = Twin::new(measured_pan_scene(&short_burger(), 25.0)).unwrap();
-    twin.place_product().unwrap();
-    let mut worst: f64 = 0.0;
+    let mut series = Vec::new();
     let mut previous_t = 0.0;
     for p in &published {
-        let pan_c = pan_at(p.source_time_s);
-        let out = twin
-            .step(
-                p.time_s - previous_t,
-                &Inputs {
-                    pan_temperature_k: Some(pan_c + ZERO_CELSIUS_K),
-                    ..Inputs::default()
-                },
-            )
-            .unwrap();
+        series.push((p.time_s - previous_t, pan_at(p.source_time_s)));
         previous_t = p.time_s;
-        worst = worst.max((out.core_c - p.core_c).abs());
     }
+    let offline = hobtwin::simulate::simulate_measured_pan(&short_burger(), &series).unwrap();
+    assert_eq!(offline.len(), published.len());
+    let worst = published
+        .iter()
+        .zip(&offline)
+        .map(|(p, o)| (p.core_c - o.core_c).abs())
+        .fold(0.0f64, f64::max);
     assert!(
         worst <= 0.1,
         "published core differs from the offline run by {worst} °C"
