@@ -16,14 +16,6 @@ use hobtwin::service::{self, Status};
 const PREFIX: &str = "fleet/";
 const BIN: &str = env!("CARGO_BIN_EXE_hobtwin");
 
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
-
 /// A child process killed on drop (a failing test leaves none behind).
 struct Process(Child);
 
@@ -59,7 +51,7 @@ fn terminate(p: &mut Process) -> std::process::ExitStatus {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn two_shards_serve_four_hobs_and_survive_each_other() {
-    let router_ep = format!("tcp/127.0.0.1:{}", free_port());
+    let router_ep = format!("tcp/127.0.0.1:{}", common::free_port());
     let _router = spawn(&["router", "--listen", &router_ep]);
     tokio::time::sleep(Duration::from_millis(500)).await;
     let serve = |shard: &str| {

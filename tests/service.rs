@@ -11,17 +11,9 @@ use hobtwin::emulator::{self, EmulatorConfig};
 use hobtwin::payload::CoreTemperature;
 use hobtwin::service::{self, ServeConfig, Status};
 
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
-
 /// Two sessions: the first listens on a free loopback port, the second connects to it.
 async fn session_pair() -> (zenoh::Session, zenoh::Session) {
-    let port = free_port();
+    let port = common::free_port();
     let endpoint = format!("tcp/127.0.0.1:{port}");
     let a = zenoh::open(service::session_config(&[], std::slice::from_ref(&endpoint), None).unwrap())
         .await
@@ -33,6 +25,26 @@ async fn session_pair() -> (zenoh::Session, zenoh::Session) {
     let b = zenoh::open(b_config).await.unwrap();
     tokio::time::sleep(Duration::from_millis(300)).await;
     (a, b)
+}
+
+/// Runs the service on session `a` until the returned sender fires; the task gives back the report
+/// and the session.
+fn spawn_service(
+    a: zenoh::Session,
+    config: ServeConfig,
+) -> (
+    tokio::sync::oneshot::Sender<()>,
+    tokio::task::JoinHandle<anyhow::Result<(hobtwin::service::ServeReport, zenoh::Session)>>,
+) {
+    let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
+    let service = tokio::spawn(async move {
+        service::run(&a, config, async {
+            let _ = stop_rx.await;
+        })
+        .await
+        .map(|r| (r, a))
+    });
+    (stop_tx, service)
 }
 
 /// Collects every sample on `key` as (key, JSON text).
@@ -79,17 +91,8 @@ async fn twin_follows_the_emulator_and_matches_an_offline_run() {
     let (a, b) = session_pair().await;
     let prefix = "t-follow/";
     let cores = collect(&b, format!("{prefix}twin/h1/core_temperature")).await;
-    let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
-    let service = {
-        let config = serve_config(prefix);
-        tokio::spawn(async move {
-            service::run(&a, config, async {
-                let _ = stop_rx.await;
-            })
-            .await
-            .map(|r| (r, a))
-        })
-    };
+    let config = serve_config(prefix);
+    let (stop_tx, service) = spawn_service(a, config);
     tokio::time::sleep(Duration::from_millis(200)).await;
     let emulated = emulator::run(
         &b,
@@ -180,17 +183,8 @@ async fn bad_inputs_are_reported_and_survived() {
     let prefix = "t-bad/";
     let statuses = collect(&b, format!("{prefix}twin/h2/status")).await;
     let cores = collect(&b, format!("{prefix}twin/h2/core_temperature")).await;
-    let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
-    let service = {
-        let config = serve_config(prefix);
-        tokio::spawn(async move {
-            service::run(&a, config, async {
-                let _ = stop_rx.await;
-            })
-            .await
-            .map(|r| (r, a))
-        })
-    };
+    let config = serve_config(prefix);
+    let (stop_tx, service) = spawn_service(a, config);
     tokio::time::sleep(Duration::from_millis(200)).await;
     let put = |topic: &str, body: &str| {
         let key = format!("{prefix}hob/h2/{topic}");
@@ -244,18 +238,9 @@ async fn power_only_hob_drives_a_simulated_pan() {
     let prefix = "t-power/";
     let cores = collect(&b, format!("{prefix}twin/h3/core_temperature")).await;
     let statuses = collect(&b, format!("{prefix}twin/h3/status")).await;
-    let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
-    let service = {
-        let mut config = serve_config(prefix);
-        config.speed = 50.0;
-        tokio::spawn(async move {
-            service::run(&a, config, async {
-                let _ = stop_rx.await;
-            })
-            .await
-            .map(|r| (r, a))
-        })
-    };
+    let mut config = serve_config(prefix);
+    config.speed = 50.0;
+    let (stop_tx, service) = spawn_service(a, config);
     tokio::time::sleep(Duration::from_millis(200)).await;
     let emulated = emulator::run(
         &b,
@@ -332,18 +317,9 @@ async fn fixed_pan_input_ignores_power() {
     let prefix = "t-fixed/";
     let cores = collect(&b, format!("{prefix}twin/h4/core_temperature")).await;
     let statuses = collect(&b, format!("{prefix}twin/h4/status")).await;
-    let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
-    let service = {
-        let mut config = serve_config(prefix);
-        config.input = hobtwin::service::InputChoice::Pan;
-        tokio::spawn(async move {
-            service::run(&a, config, async {
-                let _ = stop_rx.await;
-            })
-            .await
-            .map(|r| (r, a))
-        })
-    };
+    let mut config = serve_config(prefix);
+    config.input = hobtwin::service::InputChoice::Pan;
+    let (stop_tx, service) = spawn_service(a, config);
     tokio::time::sleep(Duration::from_millis(200)).await;
     let put = |topic: &str, body: String| {
         let key = format!("{prefix}hob/h4/{topic}");
