@@ -13,6 +13,7 @@ use zenoh::Session;
 use crate::material::ZERO_CELSIUS_K;
 use crate::payload::{Event, EventKind, PanTemperature, Power, Setpoint};
 use crate::scene::Scene;
+use crate::service::try_put_json;
 use crate::twin::{Inputs, Twin};
 
 /// How the emulator runs.
@@ -71,14 +72,6 @@ impl Noise {
     }
 }
 
-async fn put(session: &Session, key: String, value: &impl serde::Serialize) -> anyhow::Result<()> {
-    let bytes = serde_json::to_vec(value)?;
-    session
-        .put(key.clone(), bytes)
-        .await
-        .map_err(|e| anyhow::anyhow!("publishing {key}: {e}"))
-}
-
 /// Runs the emulated hob until its cook ends or `shutdown` completes.
 pub async fn run(
     session: &Session,
@@ -128,14 +121,14 @@ pub async fn run(
                 if report.placed_at_s.is_none() && clock >= preheat_s - 1e-9 {
                     twin.place_product()?;
                     report.placed_at_s = Some(clock);
-                    put(session, key("event"), &Event {
+                    try_put_json(session, key("event"), &Event {
                         event: EventKind::Placed,
                         scene: Some(config.scene_name.clone()),
                         source_time_s: clock,
                     }).await?;
                 }
                 if clock >= end_s - 1e-9 {
-                    put(session, key("event"), &Event {
+                    try_put_json(session, key("event"), &Event {
                         event: EventKind::Removed,
                         scene: None,
                         source_time_s: clock,
@@ -145,9 +138,9 @@ pub async fn run(
                 let o = twin.outputs();
                 let pan_c = o.pan_sensor_c + config.noise_k * noise.gaussian();
                 if config.publish_pan {
-                    put(session, key("pan/temperature"), &PanTemperature { temperature_c: pan_c, source_time_s: clock }).await?;
+                    try_put_json(session, key("pan/temperature"), &PanTemperature { temperature_c: pan_c, source_time_s: clock }).await?;
                 }
-                put(session, key("power"), &Power { power_w: o.power_w.max(0.0), source_time_s: clock }).await?;
+                try_put_json(session, key("power"), &Power { power_w: o.power_w.max(0.0), source_time_s: clock }).await?;
                 report.samples.push(SentSample { source_time_s: clock, pan_c, power_w: o.power_w, core_c: o.core_c });
                 // Up to the next grid point after the wall clock's simulated time.
                 let wall_s = start.elapsed().as_secs_f64() * config.speed;

@@ -701,16 +701,7 @@ async fn run_demo(args: DemoArgs) -> Result<()> {
         "demo: {} at {} on the emulated hob, the twin following its pan thermocouple, {}× real time",
         scene.name, args.level, args.speed
     );
-    let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
-    let service = {
-        let session = session.clone();
-        tokio::spawn(async move {
-            hobtwin::service::run(&session, config, async {
-                let _ = stop_rx.await;
-            })
-            .await
-        })
-    };
+    let (stop_tx, service) = hobtwin::service::spawn(session.clone(), config);
     let interactive = std::io::stderr().is_terminal();
     let printer = {
         let view = latest.clone();
@@ -848,16 +839,7 @@ async fn run_bench_live(args: BenchLiveArgs) -> Result<()> {
                 .await
                 .map_err(|e| anyhow::anyhow!("subscribing: {e}"))?
         };
-        let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
-        let service = {
-            let session = session.clone();
-            tokio::spawn(async move {
-                hobtwin::service::run(&session, config, async {
-                    let _ = stop_rx.await;
-                })
-                .await
-            })
-        };
+        let (stop_tx, service) = hobtwin::service::spawn(session.clone(), config);
         // Let the service declare its subscribers before the first sample.
         tokio::time::sleep(std::time::Duration::from_secs(1)).await;
         // The pan as a hob at F2 holds it: 137 °C with a slow ripple, 2 samples per second; the

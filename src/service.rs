@@ -635,15 +635,38 @@ fn status_of(hob: &HobTwin, service: &str, now_s: f64, stale_after_s: f64, overr
     }
 }
 
+/// Publishes `value` as JSON on `key`.
+pub async fn try_put_json(session: &Session, key: String, value: &impl Serialize) -> anyhow::Result<()> {
+    let bytes = serde_json::to_vec(value)?;
+    session
+        .put(key.clone(), bytes)
+        .await
+        .map_err(|e| anyhow::anyhow!("publishing {key}: {e}"))
+}
+
+/// [`try_put_json`] for the service loop: a failed publication is logged, the loop goes on.
 async fn put_json(session: &Session, key: String, value: &impl Serialize) {
-    match serde_json::to_vec(value) {
-        Ok(bytes) => {
-            if let Err(e) = session.put(key.clone(), bytes).await {
-                tracing::warn!(key, "publishing failed: {e}");
-            }
-        }
-        Err(e) => tracing::error!(key, "serialising failed: {e}"),
+    if let Err(e) = try_put_json(session, key, value).await {
+        tracing::warn!("{e}");
     }
+}
+
+/// Runs [`run`] on its own task until the returned sender fires (or is dropped).
+pub fn spawn(
+    session: Session,
+    config: ServeConfig,
+) -> (
+    tokio::sync::oneshot::Sender<()>,
+    tokio::task::JoinHandle<anyhow::Result<ServeReport>>,
+) {
+    let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
+    let task = tokio::spawn(async move {
+        run(&session, config, async {
+            let _ = stop_rx.await;
+        })
+        .await
+    });
+    (stop_tx, task)
 }
 
 async fn publish_all(
@@ -654,15 +677,9 @@ async fn publish_all(
     overruns: u64,
     factor: f64,
 ) {
+    let service = session.zid().to_string();
     for (id, hob) in twins {
-        let status = status_of(
-            hob,
-            &session.zid().to_string(),
-            now_s,
-            config.stale_after_s,
-            overruns,
-            factor,
-        );
+        let status = status_of(hob, &service, now_s, config.stale_after_s, overruns, factor);
         put_json(session, config.key(&format!("twin/{id}/status")), &status).await;
         let Some(twin) = &hob.twin else { continue };
         let o = twin.outputs();

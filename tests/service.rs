@@ -27,7 +27,7 @@ async fn session_pair() -> (zenoh::Session, zenoh::Session) {
     (a, b)
 }
 
-/// Runs the service on session `a` until the returned sender fires; the task gives back the report
+/// The service on session `a` until the returned sender fires; the task gives back the report
 /// and the session.
 fn spawn_service(
     a: zenoh::Session,
@@ -36,15 +36,11 @@ fn spawn_service(
     tokio::sync::oneshot::Sender<()>,
     tokio::task::JoinHandle<anyhow::Result<(hobtwin::service::ServeReport, zenoh::Session)>>,
 ) {
-    let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
-    let service = tokio::spawn(async move {
-        service::run(&a, config, async {
-            let _ = stop_rx.await;
-        })
-        .await
-        .map(|r| (r, a))
-    });
-    (stop_tx, service)
+    let (stop_tx, task) = service::spawn(a.clone(), config);
+    (
+        stop_tx,
+        tokio::spawn(async move { task.await.expect("service task").map(|r| (r, a)) }),
+    )
 }
 
 /// Collects every sample on `key` as (key, JSON text).
