@@ -34,6 +34,7 @@ pub mod boundary;
 pub mod calibrate;
 pub mod contact;
 pub mod convection;
+pub mod driver;
 pub mod element;
 pub mod emulator;
 pub mod energy;

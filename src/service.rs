@@ -24,12 +24,11 @@ use zenoh::liveliness::LivelinessToken;
 use zenoh::query::Query;
 use zenoh::Session;
 
-use crate::material::ZERO_CELSIUS_K;
-use crate::payload::{
-    CoreTemperature, Event, EventKind, Moisture, PanTemperature, Power, Setpoint, Shrinkage, SourceClock, WeightLoss,
-};
-use crate::scene::{PanConfig, Scene};
-use crate::twin::{Inputs, Model, NodeSample, Outputs, Twin};
+pub use crate::driver::{measured_pan_scene, InputChoice};
+use crate::driver::{DriverContext, DriverStep, HobDriver, HobInbox, HobInput, InputMode, InputTopic, ModelCache};
+use crate::payload::{CoreTemperature, Moisture, Shrinkage, WeightLoss};
+use crate::scene::Scene;
+use crate::twin::{NodeSample, Outputs};
 
 /// How the service runs.
 #[derive(Debug, Clone)]
@@ -51,18 +50,6 @@ pub struct ServeConfig {
     pub idle_timeout_s: f64,
     /// What drives the twins: chosen per hob from what arrives, or fixed.
     pub input: InputChoice,
-}
-
-/// `--input`: what drives the twins.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
-pub enum InputChoice {
-    /// The pan thermocouple if the hob publishes it, else its power.
-    #[default]
-    Auto,
-    /// Only the pan thermocouple (power samples are ignored).
-    Pan,
-    /// Only the power, with a simulated pan (pan samples are ignored).
-    Power,
 }
 
 impl ServeConfig {
@@ -105,87 +92,18 @@ pub struct Status {
     pub service: String,
 }
 
-/// The latest good inputs of one hob, filled by the input tasks.
-#[derive(Debug, Default)]
-struct HobInbox {
-    /// (°C, source time s)
-    pan: Option<(f64, f64)>,
-    power: Option<(f64, f64)>,
-    target_c: Option<f64>,
-    events: Vec<Event>,
-    rejections: Vec<String>,
-    pan_clock: SourceClock,
-    power_clock: SourceClock,
-    last_input: Option<Instant>,
-}
-
 type Inbox = Arc<Mutex<HashMap<String, HobInbox>>>;
 
-/// One hob's twin.
+/// One hob's twin, with what the service knows of its inputs' arrival.
 struct HobTwin {
-    scene: String,
-    twin: Option<Twin>,
-    /// What drives `twin`.
-    mode: InputMode,
-    /// Service time at which the pan temperature (power) was last refreshed (s).
+    driver: HobDriver,
+    /// Service time at which a pan temperature (power) last arrived (s).
     pan_seen_at_s: f64,
     power_seen_at_s: f64,
-    /// (value, source time s)
-    last_pan: Option<(f64, f64)>,
-    last_power: Option<(f64, f64)>,
-    rejected: u64,
-    last_rejection: Option<String>,
-    failed: Option<String>,
-    /// A `removed` event arrived: dropped after this step.
-    removed: bool,
+    /// The newest step of this tick, to publish.
+    fresh: Option<DriverStep>,
     _alive: Option<LivelinessToken>,
     last_input: Instant,
-}
-
-/// What drives a hob's twin, chosen from what the hob publishes.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum InputMode {
-    /// The pan thermocouple is the contact temperature: no pan or controller simulated.
-    MeasuredPan,
-    /// Power only: the scene's pan is simulated, heated by the measured power from switch-on.
-    MeasuredPower,
-}
-
-/// The model of `scene` for `mode`, built once per (scene, mode) off the async executor.
-async fn model_for(
-    models: &mut HashMap<String, Arc<Model>>,
-    name: &str,
-    scene: &Scene,
-    mode: InputMode,
-) -> Result<Arc<Model>, String> {
-    let key = format!("{name}/{mode:?}");
-    if let Some(m) = models.get(&key) {
-        return Ok(m.clone());
-    }
-    let scene = match mode {
-        InputMode::MeasuredPan => measured_pan_scene(scene, scene.product.initial_temperature_c),
-        InputMode::MeasuredPower => scene.clone(),
-    };
-    let model = tokio::task::spawn_blocking(move || Model::new(scene).map(Arc::new))
-        .await
-        .map_err(|e| format!("model build: {e}"))?
-        .map_err(|e| format!("scene '{name}': {e}"))?;
-    models.insert(key, model.clone());
-    Ok(model)
-}
-
-/// The hob id in `{prefix}hob/{id}/…`.
-fn hob_id<'a>(prefix: &str, key: &'a str) -> Option<&'a str> {
-    key.strip_prefix(prefix)?.strip_prefix("hob/")?.split('/').next()
-}
-
-/// The twin's scene for a measured pan: the pan thermocouple drives the contact (Eq. 24), so no
-/// pan and no controller are simulated.
-pub fn measured_pan_scene(scene: &Scene, pan_c: f64) -> Scene {
-    let mut s = scene.clone();
-    s.pan = PanConfig::Prescribed { temperature_c: pan_c };
-    s.hob = None;
-    s
 }
 
 /// Subscribes to one input topic of the served hobs and files what arrives. The callback runs on
@@ -196,50 +114,20 @@ async fn declare_input(
     key: String,
     prefix: String,
     inbox: Inbox,
-    file: fn(&mut HobInbox, &[u8]) -> Result<(), String>,
 ) -> anyhow::Result<zenoh::pubsub::Subscriber<()>> {
     session
         .declare_subscriber(key.clone())
         .callback(move |sample| {
             let key = sample.key_expr().as_str();
-            let Some(id) = hob_id(&prefix, key) else { return };
+            let Some((id, topic)) = InputTopic::parse_key(&prefix, key) else {
+                return;
+            };
             let bytes = sample.payload().to_bytes();
             let mut inbox = inbox.lock().expect("inbox lock");
-            let hob = inbox.entry(id.to_string()).or_default();
-            hob.last_input = Some(Instant::now());
-            if let Err(reason) = file(hob, &bytes) {
-                tracing::warn!(hob = id, key, %reason, "input rejected");
-                hob.rejections.push(format!("{key}: {reason}"));
-            }
+            inbox.entry(id.to_string()).or_default().file(topic, key, &bytes);
         })
         .await
         .map_err(|e| anyhow::anyhow!("subscribing to {key}: {e}"))
-}
-
-fn file_pan(hob: &mut HobInbox, bytes: &[u8]) -> Result<(), String> {
-    let p = PanTemperature::parse(bytes).map_err(|e| e.to_string())?;
-    hob.pan_clock.accept(p.source_time_s).map_err(|e| e.to_string())?;
-    hob.pan = Some((p.temperature_c, p.source_time_s));
-    Ok(())
-}
-
-fn file_power(hob: &mut HobInbox, bytes: &[u8]) -> Result<(), String> {
-    let p = Power::parse(bytes).map_err(|e| e.to_string())?;
-    hob.power_clock.accept(p.source_time_s).map_err(|e| e.to_string())?;
-    hob.power = Some((p.power_w, p.source_time_s));
-    Ok(())
-}
-
-fn file_setpoint(hob: &mut HobInbox, bytes: &[u8]) -> Result<(), String> {
-    let (target, _) = Setpoint::parse_target_c(bytes).map_err(|e| e.to_string())?;
-    hob.target_c = Some(target);
-    Ok(())
-}
-
-fn file_event(hob: &mut HobInbox, bytes: &[u8]) -> Result<(), String> {
-    let e = Event::parse(bytes).map_err(|e| e.to_string())?;
-    hob.events.push(e);
-    Ok(())
 }
 
 /// A full snapshot for `twin/{id}/state`.
@@ -305,17 +193,9 @@ pub async fn run(
     let prefix = config.prefix.clone();
     let hobs = &config.hobs;
     let mut subscribers = Vec::new();
-    for (topic, file) in [
-        (
-            "pan/temperature",
-            file_pan as fn(&mut HobInbox, &[u8]) -> Result<(), String>,
-        ),
-        ("power", file_power),
-        ("setpoint", file_setpoint),
-        ("event", file_event),
-    ] {
-        let key = config.key(&format!("hob/{hobs}/{topic}"));
-        subscribers.push(declare_input(session, key, prefix.clone(), inbox.clone(), file).await?);
+    for topic in InputTopic::ALL {
+        let key = config.key(&format!("hob/{hobs}/{}", topic.suffix()));
+        subscribers.push(declare_input(session, key, prefix.clone(), inbox.clone()).await?);
     }
     // Queries are answered by the loop that owns the twins.
     let (query_tx, mut query_rx) = tokio::sync::mpsc::unbounded_channel::<Query>();
@@ -330,7 +210,13 @@ pub async fn run(
         .map_err(|e| anyhow::anyhow!("declaring {queryable_key}: {e}"))?;
 
     // Models are built once per scene and shared by every twin of it.
-    let mut models: HashMap<String, Arc<Model>> = HashMap::new();
+    let context = DriverContext {
+        scenes: Arc::new(config.scenes.clone()),
+        default_scene: config.default_scene.clone(),
+        input: config.input,
+        step_s: config.step_s,
+        models: ModelCache::default(),
+    };
     let mut twins: BTreeMap<String, HobTwin> = BTreeMap::new();
     let mut report = ServeReport::default();
     let period = Duration::from_secs_f64(config.step_s / config.speed);
@@ -357,15 +243,15 @@ pub async fn run(
                 let dt = ticks as f64 * config.step_s;
                 let now_s = service_time(start, &config);
                 let began = Instant::now();
-                take_inbox(&config, session, &inbox, &mut twins, &mut models, &mut report, now_s).await;
-                step_all(&mut twins, dt).await;
+                let arrived = take_inbox(&config, session, &inbox, &mut twins, &mut report, now_s).await;
+                report.rejected_inputs += step_all(&mut twins, arrived, &context).await;
                 report.steps += 1;
                 // Simulated time per wall time spent solving: the headroom over real time.
                 let solve_s = began.elapsed().as_secs_f64();
                 let factor = if solve_s > 0.0 { dt / solve_s } else { f64::INFINITY };
-                publish_all(&config, session, &twins, now_s, report.overruns, factor).await;
+                publish_all(&config, session, &mut twins, now_s, report.overruns, factor).await;
                 report.step_wall_s.push(began.elapsed().as_secs_f64());
-                twins.retain(|_, h| !h.removed && h.last_input.elapsed().as_secs_f64() < config.idle_timeout_s);
+                twins.retain(|_, h| !h.driver.removed && h.last_input.elapsed().as_secs_f64() < config.idle_timeout_s);
                 report.hobs_served = report.hobs_served.max(twins.len());
             }
         }
@@ -374,7 +260,7 @@ pub async fn run(
     publish_all(
         &config,
         session,
-        &twins,
+        &mut twins,
         service_time(start, &config),
         report.overruns,
         0.0,
@@ -382,7 +268,6 @@ pub async fn run(
     .await;
     drop(queryable);
     drop(subscribers);
-    report.rejected_inputs = twins.values().map(|h| h.rejected).sum();
     Ok(report)
 }
 
@@ -390,40 +275,23 @@ fn service_time(start: Instant, config: &ServeConfig) -> f64 {
     start.elapsed().as_secs_f64() * config.speed
 }
 
-/// Moves what the input tasks filed into the twins: events first, then the latest values.
+/// Takes what the input callbacks filed: counts the rejections, notes when the driving streams
+/// arrived, and returns each hob's inputs in arrival order.
 async fn take_inbox(
     config: &ServeConfig,
     session: &Session,
     inbox: &Inbox,
     twins: &mut BTreeMap<String, HobTwin>,
-    models: &mut HashMap<String, Arc<Model>>,
     report: &mut ServeReport,
     now_s: f64,
-) {
+) -> Vec<(String, Vec<HobInput>)> {
     let drained: Vec<(String, HobInbox)> = {
         let mut inbox = inbox.lock().expect("inbox lock");
-        inbox
-            .iter_mut()
-            .map(|(id, h)| {
-                (
-                    id.clone(),
-                    HobInbox {
-                        pan: h.pan.take(),
-                        power: h.power.take(),
-                        target_c: h.target_c.take(),
-                        events: std::mem::take(&mut h.events),
-                        rejections: std::mem::take(&mut h.rejections),
-                        last_input: h.last_input.take(),
-                        ..HobInbox::default()
-                    },
-                )
-            })
-            .collect()
+        inbox.iter_mut().map(|(id, h)| (id.clone(), h.take())).collect()
     };
+    let mut arrived = Vec::new();
     for (id, new) in drained {
-        if new.last_input.is_none() {
-            continue;
-        }
+        let Some(last_input) = new.last_input else { continue };
         if !twins.contains_key(&id) {
             let alive = session
                 .liveliness()
@@ -434,203 +302,118 @@ async fn take_inbox(
             twins.insert(
                 id.clone(),
                 HobTwin {
-                    scene: config.default_scene.clone(),
-                    twin: None,
-                    mode: InputMode::MeasuredPan,
+                    driver: HobDriver::new(&config.default_scene),
                     pan_seen_at_s: f64::NEG_INFINITY,
                     power_seen_at_s: f64::NEG_INFINITY,
-                    last_pan: None,
-                    last_power: None,
-                    rejected: 0,
-                    last_rejection: None,
-                    failed: None,
-                    removed: false,
+                    fresh: None,
                     _alive: alive,
-                    last_input: Instant::now(),
+                    last_input,
                 },
             );
         }
         let hob = twins.get_mut(&id).expect("inserted above");
-        if let Some(t) = new.last_input {
-            hob.last_input = t;
-        }
-        hob.rejected += new.rejections.len() as u64;
+        hob.last_input = last_input;
+        hob.driver.rejected += new.rejections.len() as u64;
         report.rejected_inputs += new.rejections.len() as u64;
         if let Some(r) = new.rejections.last() {
-            hob.last_rejection = Some(r.clone());
+            hob.driver.last_rejection = Some(r.clone());
         }
-        if let Some(p) = new.pan {
-            hob.last_pan = Some(p);
+        if new.inputs.iter().any(|i| matches!(i, HobInput::Pan { .. })) {
             hob.pan_seen_at_s = now_s;
         }
-        if let Some(p) = new.power {
-            hob.last_power = Some(p);
+        if new.inputs.iter().any(|i| matches!(i, HobInput::Power { .. })) {
             hob.power_seen_at_s = now_s;
-            // A hob that publishes power but no pan temperature: simulate its pan from switch-on.
-            let power_driven = match config.input {
-                InputChoice::Auto => hob.last_pan.is_none(),
-                InputChoice::Pan => false,
-                InputChoice::Power => true,
-            };
-            if hob.twin.is_none() && power_driven {
-                let name = config.default_scene.clone();
-                let scene = &config.scenes[&name];
-                match model_for(models, &name, scene, InputMode::MeasuredPower).await {
-                    Ok(model) => {
-                        hob.twin = Some(Twin::from_model(model));
-                        hob.mode = InputMode::MeasuredPower;
-                        hob.scene = name;
-                    }
-                    Err(e) => hob.failed = Some(e),
-                }
-            }
         }
-        for event in new.events {
-            match event.event {
-                EventKind::Placed => {
-                    let name = event.scene.clone().unwrap_or_else(|| config.default_scene.clone());
-                    let Some(scene) = config.scenes.get(&name) else {
-                        hob.rejected += 1;
-                        report.rejected_inputs += 1;
-                        hob.last_rejection = Some(format!(
-                            "event placed: unknown scene '{name}' (known: {})",
-                            config.scenes.keys().cloned().collect::<Vec<_>>().join(", ")
-                        ));
-                        continue;
-                    };
-                    // Power only, and the pan already simulated since switch-on: place on it.
-                    let power_twin = hob.mode == InputMode::MeasuredPower
-                        && (hob.last_pan.is_none() || config.input == InputChoice::Power)
-                        && hob.scene == name
-                        && hob.twin.as_ref().is_some_and(|t| t.state().placed_at_s.is_none());
-                    let twin = if power_twin {
-                        Ok(hob.twin.take().expect("checked above"))
-                    } else {
-                        let mode = match config.input {
-                            InputChoice::Pan => InputMode::MeasuredPan,
-                            InputChoice::Power => InputMode::MeasuredPower,
-                            InputChoice::Auto if hob.last_pan.is_some() || hob.last_power.is_none() => {
-                                InputMode::MeasuredPan
-                            }
-                            InputChoice::Auto => InputMode::MeasuredPower,
-                        };
-                        hob.mode = mode;
-                        model_for(models, &name, scene, mode).await.map(Twin::from_model)
-                    };
-                    match twin {
-                        Ok(mut twin) => match twin.place_product() {
-                            Ok(()) => {
-                                hob.twin = Some(twin);
-                                hob.scene = name;
-                                hob.failed = None;
-                            }
-                            Err(e) => hob.failed = Some(e.to_string()),
-                        },
-                        Err(e) => hob.failed = Some(e),
-                    }
-                }
-                EventKind::Removed => {
-                    // The cook is over: the hob's twin goes (its liveliness token with it) after
-                    // this step's final status; a new input starts a new one.
-                    hob.twin = None;
-                    hob.failed = None;
-                    hob.removed = true;
-                }
-                EventKind::Reset => {
-                    hob.twin = None;
-                    hob.failed = None;
-                }
-                EventKind::Flipped => {
-                    // The model heats from one side only (the paper's cooks are single-sided).
-                    hob.rejected += 1;
-                    report.rejected_inputs += 1;
-                    hob.last_rejection = Some("event flipped: not modelled (single-sided cooking)".into());
-                }
-            }
-        }
+        arrived.push((id, new.inputs));
     }
+    arrived
 }
 
-/// Steps every running twin by `dt` with its held pan temperature, off the async executor, on two
+/// Applies each hob's new inputs to its driver, stepping its twin, off the async executor on two
 /// blocking threads.
-async fn step_all(twins: &mut BTreeMap<String, HobTwin>, dt: f64) {
-    let mut jobs: Vec<(String, Twin, Inputs)> = Vec::new();
-    for (id, hob) in twins.iter_mut() {
-        let inputs = match (hob.mode, hob.last_pan, hob.last_power) {
-            (InputMode::MeasuredPan, Some((pan_c, _)), _) => Inputs {
-                pan_temperature_k: Some(pan_c + ZERO_CELSIUS_K),
-                ..Inputs::default()
-            },
-            (InputMode::MeasuredPower, _, Some((power_w, _))) => Inputs {
-                power_w: Some(power_w),
-                ..Inputs::default()
-            },
-            _ => continue,
-        };
-        if let Some(twin) = hob.twin.take() {
-            jobs.push((id.clone(), twin, inputs));
+/// Returns how many inputs the drivers refused.
+async fn step_all(
+    twins: &mut BTreeMap<String, HobTwin>,
+    arrived: Vec<(String, Vec<HobInput>)>,
+    context: &DriverContext,
+) -> u64 {
+    let mut jobs: Vec<(String, HobDriver, Vec<HobInput>)> = Vec::new();
+    for (id, inputs) in arrived {
+        if inputs.is_empty() {
+            continue;
+        }
+        if let Some(hob) = twins.get_mut(&id) {
+            let placeholder = HobDriver::new(&hob.driver.scene);
+            jobs.push((id, std::mem::replace(&mut hob.driver, placeholder), inputs));
         }
     }
     if jobs.is_empty() {
-        return;
+        return 0;
     }
     let half = jobs.len().div_ceil(2);
     let second: Vec<_> = jobs.split_off(half);
-    let run = |batch: Vec<(String, Twin, Inputs)>| {
+    let mut refused = 0;
+    let run = |batch: Vec<(String, HobDriver, Vec<HobInput>)>| {
+        let context = context.clone();
         tokio::task::spawn_blocking(move || {
             batch
                 .into_iter()
-                .map(|(id, mut twin, inputs)| {
-                    let result = twin.step(dt, &inputs).map_err(|e| e.to_string());
-                    (id, twin, result)
+                .map(|(id, mut driver, inputs)| {
+                    let rejected = driver.rejected;
+                    let fresh = driver.apply(inputs, &context).last().copied();
+                    let newly_rejected = driver.rejected - rejected;
+                    (id, driver, fresh, newly_rejected)
                 })
                 .collect::<Vec<_>>()
         })
     };
     let (a, b) = tokio::join!(run(jobs), run(second));
     for batch in [a, b] {
-        let Ok(batch) = batch else { continue };
-        for (id, twin, result) in batch {
+        let batch = match batch {
+            Ok(batch) => batch,
+            Err(e) => {
+                tracing::error!("twin step task: {e}");
+                continue;
+            }
+        };
+        for (id, driver, fresh, newly_refused) in batch {
+            refused += newly_refused;
             if let Some(hob) = twins.get_mut(&id) {
-                // A failed step keeps the twin (never a dead twin): it is reported as failed
-                // and tried again at the next step with the inputs then.
-                match result {
-                    Ok(_) => hob.failed = None,
-                    Err(e) => {
-                        tracing::error!(hob = id, "twin step failed: {e}");
-                        hob.failed = Some(e);
-                    }
-                }
-                hob.twin = Some(twin);
+                hob.driver = driver;
+                hob.fresh = fresh;
             }
         }
     }
+    refused
 }
 
 fn status_of(hob: &HobTwin, service: &str, now_s: f64, stale_after_s: f64, overruns: u64, factor: f64) -> Status {
-    let (seen, input) = match hob.mode {
+    let driver = &hob.driver;
+    let (seen, input) = match driver.mode() {
         InputMode::MeasuredPan => (hob.pan_seen_at_s, "pan/temperature"),
         InputMode::MeasuredPower => (hob.power_seen_at_s, "power"),
     };
     let stale = now_s - seen > stale_after_s;
-    let placed = hob.twin.as_ref().is_some_and(|t| t.state().placed_at_s.is_some());
-    let health = match (&hob.failed, &hob.twin, stale) {
+    let health = match (driver.error(), driver.twin(), stale) {
         (Some(_), _, _) => "failed",
         (None, None, _) => "waiting",
-        (None, Some(_), _) if !placed => "waiting",
+        (None, Some(_), _) if !driver.placed() => "waiting",
         (None, Some(_), true) => "stale",
         (None, Some(_), false) => "running",
     };
     Status {
         service_time_s: now_s,
         health: health.into(),
-        time_s: hob.twin.as_ref().map(|t| t.outputs().time_s),
+        time_s: driver.twin().map(|t| t.outputs().time_s),
         stale_inputs: if stale { vec![input.into()] } else { Vec::new() },
-        rejected_inputs: hob.rejected,
-        last_rejection: hob.failed.clone().or_else(|| hob.last_rejection.clone()),
+        rejected_inputs: driver.rejected,
+        last_rejection: driver
+            .error()
+            .map(str::to_string)
+            .or_else(|| driver.last_rejection.clone()),
         overruns,
         real_time_factor: factor,
-        scene: hob.scene.clone(),
+        scene: driver.scene.clone(),
         service: service.to_string(),
     }
 }
@@ -672,77 +455,80 @@ pub fn spawn(
 async fn publish_all(
     config: &ServeConfig,
     session: &Session,
-    twins: &BTreeMap<String, HobTwin>,
+    twins: &mut BTreeMap<String, HobTwin>,
     now_s: f64,
     overruns: u64,
     factor: f64,
 ) {
     let service = session.zid().to_string();
-    for (id, hob) in twins {
+    for (id, hob) in twins.iter_mut() {
         let status = status_of(hob, &service, now_s, config.stale_after_s, overruns, factor);
         put_json(session, config.key(&format!("twin/{id}/status")), &status).await;
-        let Some(twin) = &hob.twin else { continue };
-        let o = twin.outputs();
-        if !o.placed {
-            continue; // a power-driven pan preheating: nothing cooks yet
+        // Predictions only for a new step of a placed product (a power-driven pan preheating
+        // cooks nothing yet).
+        let Some(step) = hob.fresh.take() else { continue };
+        if !step.outputs.placed {
+            continue;
         }
-        let source_time_s = match hob.mode {
-            InputMode::MeasuredPan => hob.last_pan.map_or(f64::NAN, |p| p.1),
-            InputMode::MeasuredPower => hob.last_power.map_or(f64::NAN, |p| p.1),
-        };
-        if !source_time_s.is_finite() {
-            continue; // no input has driven it yet: no prediction to publish
-        }
-        put_json(
-            session,
-            config.key(&format!("twin/{id}/core_temperature")),
-            &CoreTemperature {
-                time_s: o.time_s,
-                source_time_s,
-                core_c: o.core_c,
-                z2mm_c: o.z2mm_c,
-                top_c: o.top_c,
-            },
-        )
-        .await;
-        if o.weight_loss_pct.is_finite() {
-            put_json(
-                session,
-                config.key(&format!("twin/{id}/weight_loss")),
-                &WeightLoss {
-                    time_s: o.time_s,
-                    weight_loss_pct: o.weight_loss_pct,
-                    evap_loss_pct: o.evap_loss_pct,
-                    drip_loss_pct: o.drip_loss_pct,
-                },
-            )
-            .await;
-            put_json(
-                session,
-                config.key(&format!("twin/{id}/moisture")),
-                &Moisture {
-                    time_s: o.time_s,
-                    lower_pct: o.moisture_lower_pct,
-                    center_pct: o.moisture_center_pct,
-                    upper_pct: o.moisture_upper_pct,
-                },
-            )
-            .await;
-        }
-        if o.shrinkage_pct.is_finite() {
-            put_json(
-                session,
-                config.key(&format!("twin/{id}/shrinkage")),
-                &Shrinkage {
-                    time_s: o.time_s,
-                    shrinkage_pct: o.shrinkage_pct,
-                    top_radius_m: o.top_radius_m,
-                    mean_thickness_m: o.mean_thickness_m,
-                },
-            )
-            .await;
+        for (topic, bytes) in prediction_payloads(&step) {
+            let key = config.key(&format!("twin/{id}/{topic}"));
+            if let Err(e) = session.put(key.clone(), bytes).await {
+                tracing::warn!("publishing {key}: {e}");
+            }
         }
     }
+}
+
+/// The prediction topics (after `twin/{id}/`) and JSON payloads of one step: the live service and
+/// the offline replay publish the same bytes.
+pub fn prediction_payloads(step: &DriverStep) -> Vec<(&'static str, Vec<u8>)> {
+    // Plain structs of numbers: serialisation cannot fail.
+    fn json(value: &impl Serialize) -> Vec<u8> {
+        serde_json::to_vec(value).unwrap_or_default()
+    }
+    let o = &step.outputs;
+    let mut out = vec![(
+        "core_temperature",
+        json(&CoreTemperature {
+            time_s: o.time_s,
+            source_time_s: step.source_time_s,
+            core_c: o.core_c,
+            z2mm_c: o.z2mm_c,
+            top_c: o.top_c,
+        }),
+    )];
+    if o.weight_loss_pct.is_finite() {
+        out.push((
+            "weight_loss",
+            json(&WeightLoss {
+                time_s: o.time_s,
+                weight_loss_pct: o.weight_loss_pct,
+                evap_loss_pct: o.evap_loss_pct,
+                drip_loss_pct: o.drip_loss_pct,
+            }),
+        ));
+        out.push((
+            "moisture",
+            json(&Moisture {
+                time_s: o.time_s,
+                lower_pct: o.moisture_lower_pct,
+                center_pct: o.moisture_center_pct,
+                upper_pct: o.moisture_upper_pct,
+            }),
+        ));
+    }
+    if o.shrinkage_pct.is_finite() {
+        out.push((
+            "shrinkage",
+            json(&Shrinkage {
+                time_s: o.time_s,
+                shrinkage_pct: o.shrinkage_pct,
+                top_radius_m: o.top_radius_m,
+                mean_thickness_m: o.mean_thickness_m,
+            }),
+        ));
+    }
+    out
 }
 
 async fn answer_query(
@@ -769,12 +555,13 @@ async fn answer_query(
             continue;
         }
         let status = status_of(hob, &service, now_s, config.stale_after_s, overruns, f64::NAN);
+        let twin = hob.driver.twin();
         let snapshot = StateSnapshot {
             hob: id,
-            scene: &hob.scene,
+            scene: &hob.driver.scene,
             status: &status,
-            outputs: hob.twin.as_ref().map(|t| OutputsJson::from(&t.outputs())),
-            fields: hob.twin.as_ref().map_or(Vec::new(), |t| t.snapshot()),
+            outputs: twin.map(|t| OutputsJson::from(&t.outputs())),
+            fields: twin.map_or(Vec::new(), |t| t.snapshot()),
         };
         match serde_json::to_vec(&snapshot) {
             Ok(bytes) => {
@@ -851,9 +638,9 @@ mod tests {
     use super::*;
 
     #[test]
-    fn hob_ids_come_from_the_key() {
-        assert_eq!(hob_id("", "hob/a1/pan/temperature"), Some("a1"));
-        assert_eq!(hob_id("lab/", "lab/hob/7/event"), Some("7"));
-        assert_eq!(hob_id("lab/", "hob/7/event"), None);
+    fn default_session_is_a_loopback_peer() {
+        let c = session_config(&[], &[], None).unwrap();
+        let mode = c.get_json("mode").unwrap();
+        assert_eq!(mode, "\"peer\"");
     }
 }

@@ -163,7 +163,7 @@ pub fn simulate(scene: &Scene, mut progress: impl FnMut(f64)) -> Result<Simulati
 /// temperature (°C). Returns the outputs after every step.
 pub fn simulate_measured_pan(scene: &Scene, series: &[(f64, f64)]) -> Result<Vec<crate::twin::Outputs>, TwinError> {
     let first_c = series.first().map_or(scene.product.initial_temperature_c, |s| s.1);
-    let mut twin = Twin::new(crate::service::measured_pan_scene(scene, first_c))?;
+    let mut twin = Twin::new(crate::driver::measured_pan_scene(scene, first_c))?;
     twin.place_product()?;
     series
         .iter()

@@ -194,7 +194,8 @@ async fn bad_inputs_are_reported_and_survived() {
         r#"{"event": "placed", "scene": "burger-f2", "source_time_s": 1.0}"#,
     )
     .await;
-    tokio::time::sleep(Duration::from_millis(100)).await;
+    put("pan/temperature", r#"{"temperature_c": 141.0, "source_time_s": 2.0}"#).await;
+    tokio::time::sleep(Duration::from_millis(300)).await;
     let bad = [
         ("pan/temperature", "{not json"),
         ("pan/temperature", r#"{"temperature_c": 1e999, "source_time_s": 2.0}"#),

@@ -1,0 +1,544 @@
+//! One hob's twin driven by the hob's input stream, in the hob's own time: the code the live
+//! service and the offline replay share, so that both give the same numbers for the same inputs.
+//!
+//! Inputs are validated as they arrive ([`HobInbox::file`]) and applied in arrival order
+//! ([`HobDriver::apply`]). The twin advances on a grid of `step_s` in the hob's source time that
+//! starts when the product is placed: the step to grid point g is taken once a driving sample
+//! (pan temperature, or power for a power-only hob) at or after g has arrived, with the latest
+//! sample at or before g held over the step. The numbers therefore depend only on the samples and
+//! their order, never on when the service's wall-clock tick happened to run; with no new sample
+//! the twin waits (and the service reports the input stale) instead of guessing.
+
+use std::collections::{BTreeMap, HashMap};
+use std::sync::{Arc, Mutex};
+use std::time::Instant;
+
+use crate::material::ZERO_CELSIUS_K;
+use crate::payload::{Event, EventKind, PanTemperature, Power, Setpoint, SourceClock};
+use crate::scene::{PanConfig, Scene};
+use crate::twin::{Inputs, Model, Outputs, Twin};
+
+/// A sample more than this after the twin's time is refused (s): a hob's clock does not jump,
+/// and catching up an hour would stall every twin of the service. A `reset` event restarts.
+pub const MAX_INPUT_GAP_S: f64 = 3600.0;
+
+/// At most this many inputs wait for one hob between two steps; more are refused.
+pub const MAX_QUEUED_INPUTS: usize = 100_000;
+
+/// The input topics of a hob, `hob/{id}/<suffix>`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum InputTopic {
+    PanTemperature,
+    Power,
+    Setpoint,
+    Event,
+}
+
+impl InputTopic {
+    pub const ALL: [InputTopic; 4] = [
+        InputTopic::PanTemperature,
+        InputTopic::Power,
+        InputTopic::Setpoint,
+        InputTopic::Event,
+    ];
+
+    /// The key after `hob/{id}/`.
+    pub fn suffix(self) -> &'static str {
+        match self {
+            InputTopic::PanTemperature => "pan/temperature",
+            InputTopic::Power => "power",
+            InputTopic::Setpoint => "setpoint",
+            InputTopic::Event => "event",
+        }
+    }
+
+    /// The hob id and input topic of `{prefix}hob/{id}/<suffix>`.
+    pub fn parse_key<'a>(prefix: &str, key: &'a str) -> Option<(&'a str, InputTopic)> {
+        let rest = key.strip_prefix(prefix)?.strip_prefix("hob/")?;
+        let (id, suffix) = rest.split_once('/')?;
+        let topic = InputTopic::ALL.into_iter().find(|t| t.suffix() == suffix)?;
+        Some((id, topic))
+    }
+}
+
+/// `--input`: what drives the twins.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum InputChoice {
+    /// The pan thermocouple if the hob publishes it, else its power.
+    #[default]
+    Auto,
+    /// Only the pan thermocouple (power samples are ignored).
+    Pan,
+    /// Only the power, with a simulated pan (pan samples are ignored).
+    Power,
+}
+
+/// What drives a hob's twin, chosen from what the hob publishes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum InputMode {
+    /// The pan thermocouple is the contact temperature: no pan or controller simulated.
+    MeasuredPan,
+    /// Power only: the scene's pan is simulated, heated by the measured power from switch-on.
+    MeasuredPower,
+}
+
+/// A validated input.
+#[derive(Debug, Clone, PartialEq)]
+pub enum HobInput {
+    Pan { temperature_c: f64, source_time_s: f64 },
+    Power { power_w: f64, source_time_s: f64 },
+    Event(Event),
+}
+
+/// What arrived for one hob since the last step, validated as it arrived: the sensor streams'
+/// source times must increase (a `reset` event restarts them).
+#[derive(Debug, Default)]
+pub struct HobInbox {
+    pub inputs: Vec<HobInput>,
+    /// `"{key}: {reason}"` of each refused input.
+    pub rejections: Vec<String>,
+    pub last_input: Option<Instant>,
+    pan_clock: SourceClock,
+    power_clock: SourceClock,
+}
+
+impl HobInbox {
+    /// Validates `bytes` from `topic` and queues it, or files the reason it was refused.
+    pub fn file(&mut self, topic: InputTopic, key: &str, bytes: &[u8]) {
+        self.last_input = Some(Instant::now());
+        if let Err(reason) = self.try_file(topic, bytes) {
+            tracing::warn!(key, %reason, "input rejected");
+            self.rejections.push(format!("{key}: {reason}"));
+        }
+    }
+
+    fn try_file(&mut self, topic: InputTopic, bytes: &[u8]) -> Result<(), String> {
+        if self.inputs.len() >= MAX_QUEUED_INPUTS {
+            return Err(format!("more than {MAX_QUEUED_INPUTS} inputs wait for one step"));
+        }
+        let input = match topic {
+            InputTopic::PanTemperature => {
+                let p = PanTemperature::parse(bytes).map_err(|e| e.to_string())?;
+                self.pan_clock.accept(p.source_time_s).map_err(|e| e.to_string())?;
+                HobInput::Pan {
+                    temperature_c: p.temperature_c,
+                    source_time_s: p.source_time_s,
+                }
+            }
+            InputTopic::Power => {
+                let p = Power::parse(bytes).map_err(|e| e.to_string())?;
+                self.power_clock.accept(p.source_time_s).map_err(|e| e.to_string())?;
+                HobInput::Power {
+                    power_w: p.power_w,
+                    source_time_s: p.source_time_s,
+                }
+            }
+            InputTopic::Setpoint => {
+                // For the hob's controller; validated so that a bad one is reported.
+                Setpoint::parse_target_c(bytes).map_err(|e| e.to_string())?;
+                return Ok(());
+            }
+            InputTopic::Event => {
+                let e = Event::parse(bytes).map_err(|e| e.to_string())?;
+                if e.event == EventKind::Reset {
+                    self.pan_clock.reset();
+                    self.power_clock.reset();
+                }
+                HobInput::Event(e)
+            }
+        };
+        self.inputs.push(input);
+        Ok(())
+    }
+
+    /// Takes what arrived, keeping the source clocks.
+    pub fn take(&mut self) -> HobInbox {
+        HobInbox {
+            inputs: std::mem::take(&mut self.inputs),
+            rejections: std::mem::take(&mut self.rejections),
+            last_input: self.last_input.take(),
+            ..HobInbox::default()
+        }
+    }
+}
+
+/// The twin's scene for a measured pan: the pan thermocouple drives the contact (Eq. 24), so no
+/// pan and no controller are simulated.
+pub fn measured_pan_scene(scene: &Scene, pan_c: f64) -> Scene {
+    let mut s = scene.clone();
+    s.pan = PanConfig::Prescribed { temperature_c: pan_c };
+    s.hob = None;
+    s
+}
+
+/// Models built once per (scene, mode) and shared by every twin of it, across threads.
+#[derive(Debug, Clone, Default)]
+pub struct ModelCache(Arc<Mutex<HashMap<ModelKey, Arc<Model>>>>);
+
+/// A scene name and whether the pan is measured.
+type ModelKey = (String, bool);
+
+impl ModelCache {
+    pub fn get(&self, name: &str, scene: &Scene, mode: InputMode) -> Result<Arc<Model>, String> {
+        let key = (name.to_string(), mode == InputMode::MeasuredPan);
+        if let Some(m) = self.0.lock().expect("model cache lock").get(&key) {
+            return Ok(m.clone());
+        }
+        let scene = match mode {
+            InputMode::MeasuredPan => measured_pan_scene(scene, scene.product.initial_temperature_c),
+            InputMode::MeasuredPower => scene.clone(),
+        };
+        let model = Arc::new(Model::new(scene).map_err(|e| format!("scene '{name}': {e}"))?);
+        Ok(self
+            .0
+            .lock()
+            .expect("model cache lock")
+            .entry(key)
+            .or_insert(model)
+            .clone())
+    }
+}
+
+/// What the drivers of one service (or one offline replay) share.
+#[derive(Debug, Clone)]
+pub struct DriverContext {
+    /// Product scenes by name; a `placed` event names one, or gets `default_scene`.
+    pub scenes: Arc<BTreeMap<String, Scene>>,
+    pub default_scene: String,
+    pub input: InputChoice,
+    /// The grid of twin steps in the hob's time (s).
+    pub step_s: f64,
+    pub models: ModelCache,
+}
+
+/// One step of a twin: its outputs and the source time of the driving sample it used.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DriverStep {
+    pub outputs: Outputs,
+    /// The hob's clock of the sample held over the step (s).
+    pub source_time_s: f64,
+}
+
+/// One hob's twin and the state of its input stream.
+pub struct HobDriver {
+    /// The scene of the current (or next) product.
+    pub scene: String,
+    twin: Option<Twin>,
+    mode: InputMode,
+    /// Latest accepted (value, source time s): °C and W.
+    pan: Option<(f64, f64)>,
+    power: Option<(f64, f64)>,
+    /// Source time of the step grid's origin (s) and the steps taken on it.
+    origin_s: f64,
+    grid_steps: u64,
+    /// Source time the twin has reached (s).
+    reached_s: f64,
+    /// Why the twin cannot go on, until the next `placed` or `reset`.
+    pub failed: Option<String>,
+    /// The last twin step failed (the twin kept its state; tried again with the next sample).
+    pub step_error: Option<String>,
+    /// A `removed` event arrived: the cook is over.
+    pub removed: bool,
+    pub rejected: u64,
+    pub last_rejection: Option<String>,
+}
+
+/// Grid points within this of a sample time count as at it (s).
+const GRID_TOLERANCE_S: f64 = 1e-9;
+
+impl HobDriver {
+    pub fn new(default_scene: &str) -> HobDriver {
+        HobDriver {
+            scene: default_scene.to_string(),
+            twin: None,
+            mode: InputMode::MeasuredPan,
+            pan: None,
+            power: None,
+            origin_s: 0.0,
+            grid_steps: 0,
+            reached_s: 0.0,
+            failed: None,
+            step_error: None,
+            removed: false,
+            rejected: 0,
+            last_rejection: None,
+        }
+    }
+
+    pub fn twin(&self) -> Option<&Twin> {
+        self.twin.as_ref()
+    }
+
+    pub fn mode(&self) -> InputMode {
+        self.mode
+    }
+
+    /// Why the twin is not running, if it is not.
+    pub fn error(&self) -> Option<&str> {
+        self.failed.as_deref().or(self.step_error.as_deref())
+    }
+
+    /// The product is on the pan.
+    pub fn placed(&self) -> bool {
+        self.twin.as_ref().is_some_and(|t| t.state().placed_at_s.is_some())
+    }
+
+    fn reject(&mut self, reason: String) {
+        tracing::warn!(%reason, "input refused by the twin");
+        self.rejected += 1;
+        self.last_rejection = Some(reason);
+    }
+
+    /// Applies `inputs` in order, stepping the twin over every grid point they complete; returns
+    /// the steps taken.
+    pub fn apply(&mut self, inputs: Vec<HobInput>, ctx: &DriverContext) -> Vec<DriverStep> {
+        let mut steps = Vec::new();
+        for input in inputs {
+            match input {
+                HobInput::Pan {
+                    temperature_c,
+                    source_time_s,
+                } => {
+                    if ctx.input == InputChoice::Power {
+                        continue;
+                    }
+                    if self.mode == InputMode::MeasuredPan && self.twin.is_some() {
+                        self.drive(source_time_s, temperature_c, ctx, &mut steps);
+                    } else {
+                        self.pan = Some((temperature_c, source_time_s));
+                    }
+                }
+                HobInput::Power { power_w, source_time_s } => {
+                    if ctx.input == InputChoice::Pan {
+                        continue;
+                    }
+                    let power_driven = match ctx.input {
+                        InputChoice::Auto => self.pan.is_none(),
+                        _ => true,
+                    };
+                    if self.twin.is_none() && power_driven && self.failed.is_none() {
+                        // A hob that publishes power but no pan temperature: its pan is
+                        // simulated from switch-on.
+                        self.start_power_twin(source_time_s, ctx);
+                    }
+                    if self.mode == InputMode::MeasuredPower && self.twin.is_some() {
+                        self.drive(source_time_s, power_w, ctx, &mut steps);
+                    } else {
+                        self.power = Some((power_w, source_time_s));
+                    }
+                }
+                HobInput::Event(event) => self.event(event, ctx, &mut steps),
+            }
+        }
+        steps
+    }
+
+    fn start_power_twin(&mut self, at_s: f64, ctx: &DriverContext) {
+        let name = ctx.default_scene.clone();
+        let Some(scene) = ctx.scenes.get(&name) else {
+            self.failed = Some(format!("the default scene '{name}' is not loaded"));
+            return;
+        };
+        match ctx.models.get(&name, scene, InputMode::MeasuredPower) {
+            Ok(model) => {
+                self.twin = Some(Twin::from_model(model));
+                self.mode = InputMode::MeasuredPower;
+                self.scene = name;
+                self.restart_grid(at_s);
+            }
+            Err(e) => self.failed = Some(e),
+        }
+    }
+
+    fn restart_grid(&mut self, at_s: f64) {
+        self.origin_s = at_s;
+        self.reached_s = at_s;
+        self.grid_steps = 0;
+    }
+
+    fn next_grid_s(&self, ctx: &DriverContext) -> f64 {
+        self.origin_s + (self.grid_steps + 1) as f64 * ctx.step_s
+    }
+
+    /// The held value of the driving stream.
+    fn held(&self) -> Option<(f64, f64)> {
+        match self.mode {
+            InputMode::MeasuredPan => self.pan,
+            InputMode::MeasuredPower => self.power,
+        }
+    }
+
+    fn set_held(&mut self, value: (f64, f64)) {
+        match self.mode {
+            InputMode::MeasuredPan => self.pan = Some(value),
+            InputMode::MeasuredPower => self.power = Some(value),
+        }
+    }
+
+    /// A driving sample (`value` at source time `at_s`): steps over the grid points before it
+    /// with the held value, then holds `value` and takes the step to a grid point at `at_s`.
+    fn drive(&mut self, at_s: f64, value: f64, ctx: &DriverContext, steps: &mut Vec<DriverStep>) {
+        if at_s - self.reached_s > MAX_INPUT_GAP_S {
+            self.reject(format!(
+                "source_time_s {at_s} s is {:.0} s after the twin's time {} s (more than {MAX_INPUT_GAP_S} s): \
+                 send a reset event to start over",
+                at_s - self.reached_s,
+                self.reached_s
+            ));
+            return;
+        }
+        self.step_grid(at_s - GRID_TOLERANCE_S, ctx, steps);
+        self.set_held((value, at_s));
+        self.step_grid(at_s + GRID_TOLERANCE_S, ctx, steps);
+    }
+
+    /// Steps to every grid point up to `until_s` with the held value.
+    fn step_grid(&mut self, until_s: f64, ctx: &DriverContext, steps: &mut Vec<DriverStep>) {
+        while self.failed.is_none() && self.next_grid_s(ctx) <= until_s {
+            let to_s = self.next_grid_s(ctx);
+            if !self.step_to(to_s, steps) {
+                return;
+            }
+            self.grid_steps += 1;
+        }
+    }
+
+    /// One twin step from `reached_s` to `to_s` with the held value; false if it failed (the twin
+    /// keeps its state and the step is tried again with the next sample).
+    fn step_to(&mut self, to_s: f64, steps: &mut Vec<DriverStep>) -> bool {
+        let Some((value, source_time_s)) = self.held() else {
+            return false;
+        };
+        let inputs = match self.mode {
+            InputMode::MeasuredPan => Inputs {
+                pan_temperature_k: Some(value + ZERO_CELSIUS_K),
+                ..Inputs::default()
+            },
+            InputMode::MeasuredPower => Inputs {
+                power_w: Some(value),
+                ..Inputs::default()
+            },
+        };
+        let Some(twin) = self.twin.as_mut() else {
+            return false;
+        };
+        match twin.step(to_s - self.reached_s, &inputs) {
+            Ok(outputs) => {
+                self.reached_s = to_s;
+                self.step_error = None;
+                steps.push(DriverStep { outputs, source_time_s });
+                true
+            }
+            Err(e) => {
+                tracing::error!("twin step failed: {e}");
+                self.step_error = Some(format!("twin step failed: {e}"));
+                false
+            }
+        }
+    }
+
+    fn event(&mut self, event: Event, ctx: &DriverContext, steps: &mut Vec<DriverStep>) {
+        match event.event {
+            EventKind::Placed => {
+                let name = event.scene.clone().unwrap_or_else(|| ctx.default_scene.clone());
+                let Some(scene) = ctx.scenes.get(&name) else {
+                    self.reject(format!(
+                        "event placed: unknown scene '{name}' (known: {})",
+                        ctx.scenes.keys().cloned().collect::<Vec<_>>().join(", ")
+                    ));
+                    return;
+                };
+                let at_s = event.source_time_s;
+                // Power only, and the pan already simulated since switch-on: place on it.
+                let on_power_twin = self.mode == InputMode::MeasuredPower
+                    && self.scene == name
+                    && self.twin.is_some()
+                    && !self.placed()
+                    && self.failed.is_none();
+                if on_power_twin {
+                    self.step_grid(at_s - GRID_TOLERANCE_S, ctx, steps);
+                    if at_s - self.reached_s > GRID_TOLERANCE_S && !self.step_to(at_s, steps) {
+                        return;
+                    }
+                } else {
+                    let mode = match ctx.input {
+                        InputChoice::Pan => InputMode::MeasuredPan,
+                        InputChoice::Power => InputMode::MeasuredPower,
+                        InputChoice::Auto if self.pan.is_some() || self.power.is_none() => InputMode::MeasuredPan,
+                        InputChoice::Auto => InputMode::MeasuredPower,
+                    };
+                    match ctx.models.get(&name, scene, mode) {
+                        Ok(model) => {
+                            self.twin = Some(Twin::from_model(model));
+                            self.mode = mode;
+                        }
+                        Err(e) => {
+                            self.failed = Some(e);
+                            return;
+                        }
+                    }
+                }
+                let twin = self.twin.as_mut().expect("set above");
+                match twin.place_product() {
+                    Ok(()) => {
+                        self.scene = name;
+                        self.failed = None;
+                        self.removed = false;
+                        self.restart_grid(at_s);
+                    }
+                    Err(e) => self.failed = Some(e.to_string()),
+                }
+            }
+            EventKind::Removed => {
+                self.twin = None;
+                self.failed = None;
+                self.step_error = None;
+                self.removed = true;
+            }
+            EventKind::Reset => {
+                self.twin = None;
+                self.failed = None;
+                self.step_error = None;
+                self.removed = false;
+                self.pan = None;
+                self.power = None;
+            }
+            EventKind::Flipped => {
+                // The model heats from one side only (the paper's cooks are single-sided).
+                self.reject("event flipped: not modelled (single-sided cooking)".into());
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn input_keys_name_the_hob_and_topic() {
+        assert_eq!(
+            InputTopic::parse_key("", "hob/a1/pan/temperature"),
+            Some(("a1", InputTopic::PanTemperature))
+        );
+        assert_eq!(
+            InputTopic::parse_key("lab/", "lab/hob/7/event"),
+            Some(("7", InputTopic::Event))
+        );
+        assert_eq!(InputTopic::parse_key("lab/", "hob/7/event"), None);
+        assert_eq!(InputTopic::parse_key("", "hob/7/unknown"), None);
+    }
+
+    #[test]
+    fn a_reset_event_restarts_the_source_clocks() {
+        let mut inbox = HobInbox::default();
+        let pan = |t: f64| format!(r#"{{"temperature_c": 140.0, "source_time_s": {t}}}"#);
+        inbox.file(InputTopic::PanTemperature, "k", pan(10.0).as_bytes());
+        inbox.file(InputTopic::PanTemperature, "k", pan(5.0).as_bytes());
+        assert_eq!(inbox.rejections.len(), 1, "time going back is refused");
+        inbox.file(InputTopic::Event, "k", br#"{"event": "reset", "source_time_s": 0.0}"#);
+        inbox.file(InputTopic::PanTemperature, "k", pan(5.0).as_bytes());
+        assert_eq!(inbox.rejections.len(), 1, "after a reset it is accepted");
+        assert_eq!(inbox.inputs.len(), 3);
+    }
+}
