@@ -490,9 +490,12 @@ impl HobDriver {
                 }
             }
             EventKind::Removed => {
+                // As a new driver: the live service drops the hob's driver after a removal.
                 self.twin = None;
                 self.failed = None;
                 self.step_error = None;
+                self.pan = None;
+                self.power = None;
                 self.removed = true;
             }
             EventKind::Reset => {

@@ -12,8 +12,8 @@ use zenoh::Session;
 
 use crate::material::ZERO_CELSIUS_K;
 use crate::payload::{Event, EventKind, PanTemperature, Power, Setpoint};
+use crate::recording::{seconds_to_ns, McapWriter, RecordedMessage, WriteReport, WriterOptions};
 use crate::scene::Scene;
-use crate::service::try_put_json;
 use crate::twin::{Inputs, Twin};
 
 /// How the emulator runs.
@@ -36,6 +36,8 @@ pub struct EmulatorConfig {
     pub target_c: Option<f64>,
     /// Publish the pan thermocouple (a hob that only reports its power: false).
     pub publish_pan: bool,
+    /// Seed of the thermocouple noise: the same seed, the same samples.
+    pub seed: u64,
 }
 
 /// One published pan sample, as the emulator sent it.
@@ -72,34 +74,134 @@ impl Noise {
     }
 }
 
+/// The emulated hob, independent of how its samples travel: the live [`run`] publishes them on
+/// Zenoh paced by the wall clock, [`write_session`] writes them to an MCAP file at once.
+struct HobEmulator {
+    twin: Twin,
+    inputs: Inputs,
+    noise: Noise,
+    preheat_s: f64,
+    end_s: f64,
+    noise_k: f64,
+    scene_name: String,
+    publish_pan: bool,
+    /// The `removed` event has been sent.
+    done: bool,
+    report: EmulatorReport,
+}
+
+/// One message of the emulated hob: topic after `hob/{id}/`, JSON payload.
+type HobMessage = (&'static str, Vec<u8>);
+
+impl HobEmulator {
+    fn new(config: &EmulatorConfig) -> anyhow::Result<HobEmulator> {
+        anyhow::ensure!(
+            config.scene.hob.is_some(),
+            "the emulator needs a scene with a simulated pan and a [hob]"
+        );
+        anyhow::ensure!(
+            config.speed.is_finite() && config.speed > 0.0 && config.sample_interval_s > 0.0,
+            "speed and sample interval must be positive"
+        );
+        Ok(HobEmulator {
+            twin: Twin::new(config.scene.clone())?,
+            inputs: Inputs {
+                setpoint_k: config.target_c.map(|t| t + ZERO_CELSIUS_K),
+                ..Inputs::default()
+            },
+            // xorshift must not start at 0.
+            noise: Noise(config.seed.max(1)),
+            preheat_s: config.scene.hob.as_ref().map_or(0.0, |h| h.preheat_s),
+            end_s: config.scene.hob.as_ref().map_or(0.0, |h| h.preheat_s) + config.scene.duration_s,
+            noise_k: config.noise_k,
+            scene_name: config.scene_name.clone(),
+            publish_pan: config.publish_pan,
+            done: false,
+            report: EmulatorReport::default(),
+        })
+    }
+
+    fn clock_s(&self) -> f64 {
+        self.twin.state().clock_s
+    }
+
+    fn set_target_c(&mut self, target_c: f64) {
+        self.inputs.setpoint_k = Some(target_c + ZERO_CELSIUS_K);
+    }
+
+    /// The messages of the current instant (the placement, the samples, or the removal); `None`
+    /// once the cook is over.
+    fn sample(&mut self) -> anyhow::Result<Option<Vec<HobMessage>>> {
+        if self.done {
+            return Ok(None);
+        }
+        let clock = self.clock_s();
+        let mut out = Vec::new();
+        if self.report.placed_at_s.is_none() && clock >= self.preheat_s - 1e-9 {
+            self.twin.place_product()?;
+            self.report.placed_at_s = Some(clock);
+            let event = Event {
+                event: EventKind::Placed,
+                scene: Some(self.scene_name.clone()),
+                source_time_s: clock,
+            };
+            out.push(("event", serde_json::to_vec(&event)?));
+        }
+        if clock >= self.end_s - 1e-9 {
+            let event = Event {
+                event: EventKind::Removed,
+                scene: None,
+                source_time_s: clock,
+            };
+            out.push(("event", serde_json::to_vec(&event)?));
+            self.done = true;
+            return Ok(Some(out));
+        }
+        let o = self.twin.outputs();
+        let pan_c = o.pan_sensor_c + self.noise_k * self.noise.gaussian();
+        if self.publish_pan {
+            let pan = PanTemperature {
+                temperature_c: pan_c,
+                source_time_s: clock,
+            };
+            out.push(("pan/temperature", serde_json::to_vec(&pan)?));
+        }
+        let power = Power {
+            power_w: o.power_w.max(0.0),
+            source_time_s: clock,
+        };
+        out.push(("power", serde_json::to_vec(&power)?));
+        self.report.samples.push(SentSample {
+            source_time_s: clock,
+            pan_c,
+            power_w: o.power_w,
+            core_c: o.core_c,
+        });
+        Ok(Some(out))
+    }
+
+    /// Advances the hob by `dt` (s), not beyond the end of the cook.
+    fn advance(&mut self, dt: f64) -> anyhow::Result<()> {
+        let dt = dt.min(self.end_s - self.clock_s());
+        if dt > 0.0 {
+            self.twin.step(dt, &self.inputs)?;
+        }
+        Ok(())
+    }
+}
+
 /// Runs the emulated hob until its cook ends or `shutdown` completes.
 pub async fn run(
     session: &Session,
     config: EmulatorConfig,
     shutdown: impl Future<Output = ()>,
 ) -> anyhow::Result<EmulatorReport> {
-    anyhow::ensure!(
-        config.scene.hob.is_some(),
-        "the emulator needs a scene with a simulated pan and a [hob]"
-    );
-    anyhow::ensure!(
-        config.speed.is_finite() && config.speed > 0.0 && config.sample_interval_s > 0.0,
-        "speed and sample interval must be positive"
-    );
+    let mut hob = HobEmulator::new(&config)?;
     let key = |rest: &str| format!("{}hob/{}/{rest}", config.prefix, config.hob_id);
     let setpoints = session
         .declare_subscriber(key("setpoint"))
         .await
         .map_err(|e| anyhow::anyhow!("subscribing to setpoints: {e}"))?;
-    let mut twin = Twin::new(config.scene.clone())?;
-    let preheat_s = config.scene.hob.as_ref().map_or(0.0, |h| h.preheat_s);
-    let end_s = preheat_s + config.scene.duration_s;
-    let mut inputs = Inputs {
-        setpoint_k: config.target_c.map(|t| t + ZERO_CELSIUS_K),
-        ..Inputs::default()
-    };
-    let mut noise = Noise(0x9E37_79B9_7F4A_7C15 ^ config.hob_id.len() as u64);
-    let mut report = EmulatorReport::default();
     // Samples on a grid of the wall clock: a late sample is followed by a longer step, so the
     // emulated hob keeps time with the wall clock as the twin does.
     let period = Duration::from_secs_f64(config.sample_interval_s / config.speed);
@@ -112,47 +214,66 @@ pub async fn run(
             _ = &mut shutdown => break,
             Ok(sample) = setpoints.recv_async() => {
                 match Setpoint::parse_target_c(&sample.payload().to_bytes()) {
-                    Ok((target_c, _)) => inputs.setpoint_k = Some(target_c + ZERO_CELSIUS_K),
+                    Ok((target_c, _)) => hob.set_target_c(target_c),
                     Err(e) => tracing::warn!(hob = config.hob_id, "setpoint ignored: {e}"),
                 }
             }
             _ = ticker.tick() => {
-                let clock = twin.state().clock_s;
-                if report.placed_at_s.is_none() && clock >= preheat_s - 1e-9 {
-                    twin.place_product()?;
-                    report.placed_at_s = Some(clock);
-                    try_put_json(session, key("event"), &Event {
-                        event: EventKind::Placed,
-                        scene: Some(config.scene_name.clone()),
-                        source_time_s: clock,
-                    }).await?;
+                let Some(messages) = hob.sample()? else { break };
+                for (topic, bytes) in messages {
+                    session
+                        .put(key(topic), bytes)
+                        .await
+                        .map_err(|e| anyhow::anyhow!("publishing {}: {e}", key(topic)))?;
                 }
-                if clock >= end_s - 1e-9 {
-                    try_put_json(session, key("event"), &Event {
-                        event: EventKind::Removed,
-                        scene: None,
-                        source_time_s: clock,
-                    }).await?;
-                    break;
-                }
-                let o = twin.outputs();
-                let pan_c = o.pan_sensor_c + config.noise_k * noise.gaussian();
-                if config.publish_pan {
-                    try_put_json(session, key("pan/temperature"), &PanTemperature { temperature_c: pan_c, source_time_s: clock }).await?;
-                }
-                try_put_json(session, key("power"), &Power { power_w: o.power_w.max(0.0), source_time_s: clock }).await?;
-                report.samples.push(SentSample { source_time_s: clock, pan_c, power_w: o.power_w, core_c: o.core_c });
                 // Up to the next grid point after the wall clock's simulated time.
+                let clock = hob.clock_s();
                 let wall_s = start.elapsed().as_secs_f64() * config.speed;
                 let next = ((wall_s / config.sample_interval_s).floor() + 1.0) * config.sample_interval_s;
-                let dt = (next - clock).max(config.sample_interval_s).min(end_s - clock);
-                let step = {
-                    let inputs = inputs;
-                    tokio::task::block_in_place(|| twin.step(dt, &inputs))
-                };
-                step?;
+                let dt = (next - clock).max(config.sample_interval_s);
+                tokio::task::block_in_place(|| hob.advance(dt))?;
             }
         }
     }
-    Ok(report)
+    Ok(hob.report)
+}
+
+/// The Unix time (s) a written session starts at: fixed, so that a session file depends only on
+/// its configuration (2026-01-01T00:00:00Z).
+pub const SESSION_EPOCH_S: u64 = 1_767_225_600;
+
+/// Emulates the whole cook as fast as it computes and writes what the hob would publish to an
+/// MCAP file: log time = [`SESSION_EPOCH_S`] + the hob's clock. The same configuration gives the
+/// same file, byte for byte.
+pub fn write_session(
+    config: &EmulatorConfig,
+    path: &std::path::Path,
+    metadata: std::collections::BTreeMap<String, String>,
+) -> anyhow::Result<(EmulatorReport, WriteReport)> {
+    let mut hob = HobEmulator::new(config)?;
+    let writer = McapWriter::create(
+        path,
+        WriterOptions {
+            // Written at once: chunks close by size, never by the machine's speed.
+            flush_interval: Duration::from_secs(24 * 3600),
+            metadata,
+            compression_threads: 0,
+        },
+    )?;
+    let sink = writer.sink();
+    while let Some(messages) = hob.sample()? {
+        let clock = hob.clock_s();
+        for (topic, data) in messages {
+            sink.send(RecordedMessage {
+                topic: format!("{}hob/{}/{topic}", config.prefix, config.hob_id).into(),
+                log_time_ns: SESSION_EPOCH_S * 1_000_000_000 + seconds_to_ns(clock),
+                publish_time_ns: seconds_to_ns(clock),
+                data,
+            });
+        }
+        hob.advance(config.sample_interval_s)?;
+    }
+    drop(sink);
+    let written = writer.finish()?;
+    Ok((hob.report, written))
 }

@@ -42,6 +42,9 @@ pub struct HeatKernel {
     /// Store the water's enthalpy c_w h_w(T) in the element (heat only); false when the water
     /// model holds it in its control volumes and the element keeps only the dry solid's share.
     pub water_enthalpy: bool,
+    /// Compute the Jacobian; false when the caller reuses an earlier factorisation and needs the
+    /// residual only (the Jacobian is then left zero).
+    pub jacobian: bool,
 }
 
 /// Evaluates the element terms at nodal temperatures `temps` (K) and water concentrations `water`
@@ -105,6 +108,9 @@ pub fn element_heat(
             let grad_t_dot_gi = gr * gi[0] + gz * gi[1];
             out.enthalpy_moment[i] += enthalpy * ni * dv;
             out.conduction[i] += s.conductivity_w_mk * grad_t_dot_gi * dvc;
+            if !kernel.jacobian {
+                continue;
+            }
             for j in 0..9 {
                 let (nj, gj) = (p.shape[j], pc.gradient[j]);
                 out.jacobian[(i, j)] +=
@@ -150,6 +156,7 @@ mod tests {
     const EXACT: HeatKernel = HeatKernel {
         exact_jacobian: true,
         water_enthalpy: true,
+        jacobian: true,
     };
 
     fn coords() -> [[f64; 2]; 9] {
@@ -221,6 +228,7 @@ mod tests {
             conductivity_g: 0.2,
         };
         let kernel = HeatKernel {
+            jacobian: true,
             exact_jacobian: true,
             water_enthalpy: false,
         };

@@ -48,6 +48,8 @@ pub mod mesh;
 pub mod moisture;
 pub mod payload;
 pub mod quadrature;
+pub mod recording;
+pub mod replay;
 pub mod scene;
 pub mod service;
 pub mod shrinkage;

@@ -37,6 +37,11 @@ enum Command {
     /// Live benchmark: how many burgers one process keeps in real time (one step per second) and
     /// the latency from a pan sample to the prediction that used it.
     BenchLive(BenchLiveArgs),
+    /// Record Zenoh traffic (the hobs' inputs and the twins' outputs) to an MCAP file, until
+    /// Ctrl-C, SIGTERM or --duration; the file is readable up to its last flush if killed.
+    Record(RecordArgs),
+    /// Play a recorded session (MCAP) onto Zenoh in log-time order, paced on the wall clock.
+    Replay(ReplayArgs),
     /// A Zenoh router in this process (for a fleet without zenohd), until Ctrl-C or SIGTERM.
     Router {
         /// Endpoint to listen on.
@@ -46,11 +51,14 @@ enum Command {
     /// Fit scene parameters to target outcomes (bounded Nelder–Mead) and report the fit and
     /// the sensitivities of every target to every parameter.
     Calibrate(CalibrateArgs),
-    /// Simulate a scene offline: preheat, place the product, cook for the scene's duration.
+    /// Simulate a scene offline: preheat, place the product, cook for the scene's duration; or,
+    /// with --replay, run the twin on a recorded session's inputs as fast as it computes.
     Simulate {
         /// Scene file (TOML), e.g. twin-config/burger-f2.toml.
-        #[arg(long)]
-        scene: PathBuf,
+        #[arg(long, required_unless_present = "replay", conflicts_with = "replay")]
+        scene: Option<PathBuf>,
+        #[command(flatten)]
+        replay: OfflineReplayArgs,
         /// Write a row every output interval (5 s by default) to this CSV file.
         #[arg(long)]
         csv: Option<PathBuf>,
@@ -89,6 +97,89 @@ enum Command {
         #[arg(long, value_delimiter = ',')]
         integrators: Vec<Integrator>,
     },
+}
+
+/// `simulate --replay`.
+#[derive(clap::Args)]
+struct OfflineReplayArgs {
+    /// A recorded session (MCAP): the twin runs on its inputs as `serve` would live.
+    #[arg(long)]
+    replay: Option<PathBuf>,
+    /// The hob whose inputs drive the twin (default: the only hob in the file).
+    #[arg(long, requires = "replay")]
+    hob: Option<String>,
+    /// Write the twin's predictions to this MCAP file (the live topics, log time of the input
+    /// that completed each step).
+    #[arg(long, requires = "replay")]
+    out: Option<PathBuf>,
+    /// The recorded keys' prefix (as `serve --prefix`).
+    #[arg(long, default_value = "", requires = "replay")]
+    prefix: String,
+    /// Directory of product scenes, as `serve --scene-dir`.
+    #[arg(long, default_value = "twin-config", requires = "replay")]
+    scene_dir: PathBuf,
+    /// The scene of a `placed` event that names none, as `serve --default-scene`.
+    #[arg(long, default_value = "burger-f2", requires = "replay")]
+    default_scene: String,
+    /// Model step in the hob's time (s), as `serve --step`.
+    #[arg(long, default_value_t = 1.0, requires = "replay")]
+    step: f64,
+    /// What drives the twin, as `serve --input`.
+    #[arg(long, value_enum, default_value_t = hobtwin::service::InputChoice::Auto, requires = "replay")]
+    input: hobtwin::service::InputChoice,
+}
+
+#[derive(clap::Args)]
+struct RecordArgs {
+    #[command(flatten)]
+    zenoh: ZenohArgs,
+    /// The MCAP file to write (replaced if it exists).
+    #[arg(long)]
+    out: PathBuf,
+    /// Key expressions to record (after --prefix).
+    #[arg(long, num_args = 1.., default_values_t = vec!["hob/**".to_string(), "twin/**".to_string()])]
+    keys: Vec<String>,
+    /// Close a chunk and flush the file at least this often (s).
+    #[arg(long, default_value_t = 2.0)]
+    flush_interval: f64,
+    /// Stop after this many seconds.
+    #[arg(long)]
+    duration: Option<f64>,
+    /// The scene being cooked, for the file's metadata.
+    #[arg(long)]
+    scene: Option<String>,
+}
+
+#[derive(clap::Args)]
+struct ReplayArgs {
+    #[command(flatten)]
+    zenoh: ZenohArgs,
+    /// The recorded session (MCAP).
+    file: PathBuf,
+    /// Log-time seconds per wall second.
+    #[arg(long, default_value_t = 1.0)]
+    rate: f64,
+    /// Start over at the end (a reset event on every hob first), until Ctrl-C.
+    #[arg(long = "loop")]
+    looped: bool,
+    /// Skip this many seconds of the recording's start.
+    #[arg(long, default_value_t = 0.0)]
+    start_offset: f64,
+    /// Play this many seconds from the offset.
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Only these topics (key expressions, e.g. 'hob/**').
+    #[arg(long, num_args = 1..)]
+    topics: Vec<String>,
+    /// Rename a topic prefix, FROM=TO (e.g. hob/demo=hob/kitchen1); repeatable.
+    #[arg(long, value_parser = hobtwin::replay::parse_remap)]
+    remap: Vec<(String, String)>,
+    /// Wait for `play` on the control key (or Enter on a terminal) before starting.
+    #[arg(long)]
+    start_paused: bool,
+    /// Key on which `pause`, `play` and `toggle` control the replay (after --prefix).
+    #[arg(long, default_value = "replay/control")]
+    control_key: String,
 }
 
 /// Arguments of `calibrate`.
@@ -155,6 +246,9 @@ struct ServeArgs {
     /// What drives the twins: the pan thermocouple if published, else the power (auto); or fix it.
     #[arg(long, value_enum, default_value_t = hobtwin::service::InputChoice::Auto)]
     input: hobtwin::service::InputChoice,
+    /// Also record the served hobs' inputs and the twins' outputs to this MCAP file.
+    #[arg(long)]
+    record: Option<PathBuf>,
 }
 
 #[derive(clap::Args)]
@@ -176,6 +270,13 @@ struct EmulateArgs {
     /// Thermocouple noise, standard deviation (K).
     #[arg(long, default_value_t = 0.0)]
     noise: f64,
+    /// Seed of the noise (the default depends on the hob id).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Write the whole session to this MCAP file as fast as it computes, instead of publishing
+    /// it live (the same arguments give the same file, byte for byte).
+    #[arg(long)]
+    to_mcap: Option<PathBuf>,
 }
 
 #[derive(clap::Args)]
@@ -271,15 +372,21 @@ fn main() -> Result<()> {
         Command::Serve(args) => runtime()?.block_on(run_serve(args)),
         Command::Emulate(args) => runtime()?.block_on(run_emulate(args)),
         Command::Router { listen } => runtime()?.block_on(run_router(listen)),
+        Command::Record(args) => runtime()?.block_on(run_record(args)),
+        Command::Replay(args) => runtime()?.block_on(run_replay(args)),
         Command::BenchLive(args) => runtime()?.block_on(run_bench_live(args)),
         Command::Calibrate(args) => run_calibrate(args),
         Command::Simulate {
             scene,
+            replay,
             csv,
             summary,
             fields,
             overrides,
-        } => run_simulate(scene, csv, summary, fields, overrides),
+        } => match scene {
+            Some(scene) => run_simulate(scene, csv, summary, fields, overrides),
+            None => run_simulate_replay(replay, csv),
+        },
         Command::Bench {
             scenes,
             factors,
@@ -601,7 +708,45 @@ async fn run_serve(args: ServeArgs) -> Result<()> {
         idle_timeout_s: 600.0,
         input: args.input,
     };
+    let (stop_recording, recording) = match &args.record {
+        Some(path) => {
+            let keys = vec![
+                format!("{}hob/{}/**", args.zenoh.prefix, config.hobs),
+                format!("{}twin/{}/**", args.zenoh.prefix, config.hobs),
+            ];
+            let record = hobtwin::recording::RecordConfig {
+                keys,
+                out: path.clone(),
+                writer: hobtwin::recording::WriterOptions {
+                    metadata: std::collections::BTreeMap::from([
+                        ("recorder".to_string(), "hobtwin serve --record".to_string()),
+                        ("default_scene".to_string(), config.default_scene.clone()),
+                    ]),
+                    ..Default::default()
+                },
+            };
+            let (tx, rx) = tokio::sync::oneshot::channel::<()>();
+            let session = session.clone();
+            let task = tokio::spawn(async move {
+                hobtwin::recording::record(&session, record, async {
+                    let _ = rx.await;
+                })
+                .await
+            });
+            (Some(tx), Some(task))
+        }
+        None => (None, None),
+    };
     let report = hobtwin::service::run(&session, config, shutdown_signal()).await;
+    if let (Some(stop), Some(task)) = (stop_recording, recording) {
+        let _ = stop.send(());
+        let recorded = task.await??;
+        eprintln!(
+            "recorded {} messages to {}",
+            recorded.written.messages,
+            args.record.as_ref().map_or(String::new(), |p| p.display().to_string())
+        );
+    }
     session
         .close()
         .await
@@ -633,6 +778,7 @@ fn emulator_config(
         noise_k: noise,
         target_c: Some(level_c(level)?),
         publish_pan: true,
+        seed: 0x9E37_79B9_7F4A_7C15 ^ hob.len() as u64,
     })
 }
 
@@ -645,6 +791,33 @@ async fn run_emulate(args: EmulateArgs) -> Result<()> {
         args.speed,
         args.noise,
     )?;
+    let config = hobtwin::emulator::EmulatorConfig {
+        seed: args.seed.unwrap_or(config.seed),
+        ..config
+    };
+    if let Some(path) = &args.to_mcap {
+        let metadata = std::collections::BTreeMap::from([
+            (
+                "source".to_string(),
+                "hobtwin emulate (emulated, not measured)".to_string(),
+            ),
+            ("scene".to_string(), config.scene_name.clone()),
+            ("level".to_string(), args.level.clone()),
+            ("hob".to_string(), args.hob.clone()),
+            ("noise_k".to_string(), args.noise.to_string()),
+            ("seed".to_string(), config.seed.to_string()),
+            ("sample_interval_s".to_string(), config.sample_interval_s.to_string()),
+        ]);
+        let (report, written) = hobtwin::emulator::write_session(&config, path, metadata)?;
+        eprintln!(
+            "wrote {}: {} messages ({} samples), {} bytes",
+            path.display(),
+            written.messages,
+            report.samples.len(),
+            written.bytes
+        );
+        return Ok(());
+    }
     let session = open_session(&args.zenoh).await?;
     eprintln!("emulating hob '{}' at {} ({}×)", args.hob, args.level, args.speed);
     let report = hobtwin::emulator::run(&session, config, shutdown_signal()).await;
@@ -934,4 +1107,219 @@ async fn run_bench_live(args: BenchLiveArgs) -> Result<()> {
         std::fs::write(&path, table).with_context(|| format!("writing {}", path.display()))?;
     }
     Ok(())
+}
+
+async fn run_record(args: RecordArgs) -> Result<()> {
+    anyhow::ensure!(
+        args.flush_interval.is_finite() && args.flush_interval > 0.0,
+        "--flush-interval must be a positive number of seconds (got {})",
+        args.flush_interval
+    );
+    let keys: Vec<String> = args.keys.iter().map(|k| format!("{}{k}", args.zenoh.prefix)).collect();
+    let mut metadata = std::collections::BTreeMap::from([("recorder".to_string(), "hobtwin record".to_string())]);
+    if let Some(scene) = &args.scene {
+        metadata.insert("scene".into(), scene.clone());
+    }
+    let config = hobtwin::recording::RecordConfig {
+        keys: keys.clone(),
+        out: args.out.clone(),
+        writer: hobtwin::recording::WriterOptions {
+            flush_interval: std::time::Duration::from_secs_f64(args.flush_interval),
+            metadata,
+            ..Default::default()
+        },
+    };
+    let session = open_session(&args.zenoh).await?;
+    eprintln!("recording {} to {}; Ctrl-C to stop", keys.join(" "), args.out.display());
+    let duration = args.duration;
+    let stop = async move {
+        match duration {
+            Some(d) => {
+                tokio::select! {
+                    _ = shutdown_signal() => {}
+                    _ = tokio::time::sleep(std::time::Duration::from_secs_f64(d.max(0.0))) => {}
+                }
+            }
+            None => shutdown_signal().await,
+        }
+    };
+    let report = hobtwin::recording::record(&session, config, stop).await;
+    session
+        .close()
+        .await
+        .map_err(|e| anyhow::anyhow!("closing the zenoh session: {e}"))?;
+    let report = report?;
+    let w = &report.written;
+    eprintln!(
+        "recorded {} of {} messages received on {} channels ({} not JSON), {} bytes; hobs: {}",
+        w.messages,
+        report.received,
+        w.channels,
+        w.not_json,
+        w.bytes,
+        w.hobs.iter().cloned().collect::<Vec<_>>().join(", ")
+    );
+    Ok(())
+}
+
+async fn run_replay(args: ReplayArgs) -> Result<()> {
+    let recording = hobtwin::recording::read_recording(&args.file)?;
+    eprintln!("{}: {}", args.file.display(), recording.report.summary());
+    let control_key = format!("{}{}", args.zenoh.prefix, args.control_key);
+    let config = hobtwin::replay::ReplayConfig {
+        rate: args.rate,
+        looped: args.looped,
+        start_offset_s: args.start_offset,
+        duration_s: args.duration,
+        topics: args.topics.clone(),
+        remaps: args.remap.clone(),
+        start_paused: args.start_paused,
+        control_key: Some(control_key.clone()),
+    };
+    let session = open_session(&args.zenoh).await?;
+    if args.start_paused {
+        eprintln!("paused: put 'play' on {control_key} or press Enter");
+        if std::io::stdin().is_terminal() {
+            // Enter toggles pause through the control key, one path for both.
+            let session = session.clone();
+            let key = control_key.clone();
+            std::thread::spawn(move || {
+                let mut line = String::new();
+                while std::io::stdin().read_line(&mut line).is_ok_and(|n| n > 0) {
+                    let _ = zenoh::Wait::wait(session.put(key.as_str(), "toggle"));
+                    line.clear();
+                }
+            });
+        }
+    }
+    eprintln!(
+        "replaying at {}×{}",
+        args.rate,
+        if args.looped { ", looping" } else { "" }
+    );
+    let report = hobtwin::replay::replay(&session, &recording, config, shutdown_signal()).await;
+    session
+        .close()
+        .await
+        .map_err(|e| anyhow::anyhow!("closing the zenoh session: {e}"))?;
+    let report = report?;
+    eprintln!(
+        "replayed {} messages in {} pass(es), {} reset event(s){}",
+        report.published,
+        report.passes,
+        report.resets_sent,
+        if report.skipped_invalid_key > 0 {
+            format!(
+                ", {} skipped (topic not a valid key expression)",
+                report.skipped_invalid_key
+            )
+        } else {
+            String::new()
+        }
+    );
+    Ok(())
+}
+
+fn run_simulate_replay(args: OfflineReplayArgs, csv: Option<PathBuf>) -> Result<()> {
+    let path = args.replay.clone().expect("clap: --scene or --replay");
+    let recording = hobtwin::recording::read_recording(&path)?;
+    let hobs = recording.hob_ids();
+    let hob = match (&args.hob, hobs.len()) {
+        (Some(h), _) => h.clone(),
+        (None, 1) => hobs.iter().next().expect("one").clone(),
+        (None, 0) => anyhow::bail!("{}: no hob inputs (hob/{{id}}/…) in the file", path.display()),
+        (None, _) => anyhow::bail!(
+            "{}: several hobs ({}); choose one with --hob",
+            path.display(),
+            hobs.iter().cloned().collect::<Vec<_>>().join(", ")
+        ),
+    };
+    let scenes = load_scenes(&args.scene_dir)?;
+    anyhow::ensure!(
+        scenes.contains_key(&args.default_scene),
+        "--default-scene '{}' is not in {}",
+        args.default_scene,
+        args.scene_dir.display()
+    );
+    anyhow::ensure!(
+        args.step.is_finite() && args.step > 0.0,
+        "--step must be a positive number of seconds (got {})",
+        args.step
+    );
+    let context = hobtwin::driver::DriverContext {
+        scenes: std::sync::Arc::new(scenes),
+        default_scene: args.default_scene.clone(),
+        input: args.input,
+        step_s: args.step,
+        models: Default::default(),
+    };
+    let run = hobtwin::simulate::simulate_replay(&recording, &hob, &args.prefix, &context);
+    anyhow::ensure!(
+        run.inputs > 0,
+        "{}: no inputs of hob '{hob}' (known: {})",
+        path.display(),
+        hobs.iter().cloned().collect::<Vec<_>>().join(", ")
+    );
+    if let Some(csv_path) = &csv {
+        let rows: Vec<hobtwin::simulate::Row> = run
+            .steps
+            .iter()
+            .filter(|(_, s)| s.outputs.placed)
+            .map(|(_, s)| hobtwin::simulate::Row::from_outputs(&s.outputs))
+            .collect();
+        let mut out =
+            BufWriter::new(File::create(csv_path).with_context(|| format!("creating {}", csv_path.display()))?);
+        write_csv(&rows, &mut out)
+            .and_then(|_| out.flush())
+            .with_context(|| format!("writing {}", csv_path.display()))?;
+    }
+    if let Some(out) = &args.out {
+        let writer = hobtwin::recording::McapWriter::create(
+            out,
+            hobtwin::recording::WriterOptions {
+                metadata: std::collections::BTreeMap::from([
+                    ("recorder".to_string(), "hobtwin simulate --replay".to_string()),
+                    ("replayed".to_string(), path.display().to_string()),
+                    ("hob".to_string(), hob.clone()),
+                ]),
+                flush_interval: std::time::Duration::from_secs(24 * 3600),
+                ..Default::default()
+            },
+        )?;
+        let sink = writer.sink();
+        for (log_time_ns, step) in run.steps.iter().filter(|(_, s)| s.outputs.placed) {
+            for (topic, data) in hobtwin::service::prediction_payloads(step) {
+                sink.send(hobtwin::recording::RecordedMessage {
+                    topic: format!("{}twin/{hob}/{topic}", args.prefix).into(),
+                    log_time_ns: *log_time_ns,
+                    publish_time_ns: hobtwin::recording::seconds_to_ns(step.source_time_s),
+                    data,
+                });
+            }
+        }
+        drop(sink);
+        writer.finish()?;
+    }
+    let mut report = format!(
+        "replayed {} ({}): hob {hob}, {} inputs, {} twin steps, {} refused{}, wall {:.3} s\n",
+        path.display(),
+        recording.report.summary(),
+        run.inputs,
+        run.steps.len(),
+        run.rejected,
+        run.last_rejection
+            .as_ref()
+            .map_or(String::new(), |r| format!(" (last: {r})")),
+        run.wall_time_s
+    );
+    if let Some((_, last)) = run.steps.iter().rev().find(|(_, s)| s.outputs.placed) {
+        let o = &last.outputs;
+        use std::fmt::Write as _;
+        writeln!(
+            report,
+            "  at t = {:.0} s: core {:.2} °C, z2mm {:.2} °C, top {:.2} °C; weight loss {:.2} %, shrinkage {:.2} %",
+            o.time_s, o.core_c, o.z2mm_c, o.top_c, o.weight_loss_pct, o.shrinkage_pct
+        )?;
+    }
+    emit(&report)
 }

@@ -54,7 +54,10 @@ pub struct Row {
 
 impl Row {
     fn from_twin(twin: &Twin) -> Row {
-        let o = twin.outputs();
+        Row::from_outputs(&twin.outputs())
+    }
+
+    pub fn from_outputs(o: &crate::twin::Outputs) -> Row {
         Row {
             t_s: o.time_s,
             pan_sensor_c: o.pan_sensor_c,
@@ -177,6 +180,59 @@ pub fn simulate_measured_pan(scene: &Scene, series: &[(f64, f64)]) -> Result<Vec
             )
         })
         .collect()
+}
+
+/// The twin on one hob's recorded inputs, as the live service takes them.
+#[derive(Debug, Clone, Default)]
+pub struct ReplayRun {
+    /// Each twin step with the log time (ns) of the input that completed it.
+    pub steps: Vec<(u64, crate::driver::DriverStep)>,
+    /// The hob's input messages fed in.
+    pub inputs: u64,
+    /// Inputs refused (invalid payload, time going back, unknown scene, …).
+    pub rejected: u64,
+    pub last_rejection: Option<String>,
+    pub wall_time_s: f64,
+}
+
+/// Runs the twin of hob `hob` on the inputs of `recording` (keys `{prefix}hob/{hob}/…`) as fast
+/// as it computes: the same driver, in the same order, as a live replay into `hobtwin serve`, so
+/// the numbers are the same.
+pub fn simulate_replay(
+    recording: &crate::recording::Recording,
+    hob: &str,
+    prefix: &str,
+    context: &crate::driver::DriverContext,
+) -> ReplayRun {
+    let started = Instant::now();
+    let mut inbox = crate::driver::HobInbox::default();
+    let mut driver = crate::driver::HobDriver::new(&context.default_scene);
+    let mut run = ReplayRun::default();
+    for message in recording.by_log_time() {
+        let Some((id, topic)) = crate::driver::InputTopic::parse_key(prefix, &message.topic) else {
+            continue;
+        };
+        if id != hob {
+            continue;
+        }
+        run.inputs += 1;
+        inbox.file(topic, &message.topic, &message.data);
+        let arrived = inbox.take();
+        run.rejected += arrived.rejections.len() as u64;
+        if let Some(r) = arrived.rejections.last() {
+            run.last_rejection = Some(r.clone());
+        }
+        let refused = driver.rejected;
+        for step in driver.apply(arrived.inputs, context) {
+            run.steps.push((message.log_time_ns, step));
+        }
+        run.rejected += driver.rejected - refused;
+        if driver.rejected > refused {
+            run.last_rejection = driver.last_rejection.clone();
+        }
+    }
+    run.wall_time_s = started.elapsed().as_secs_f64();
+    run
 }
 
 /// Writes a field snapshot as CSV: `body, r_m, z_m, temperature_c, water_kg_m3, displacement_r_m,

@@ -157,6 +157,9 @@ pub struct SolverStats {
 /// A factorisation is reused while each Newton update is at most this fraction of the previous.
 const JACOBIAN_REUSE_CONTRACTION: f64 = 0.2;
 
+/// Iterations a step may take on an earlier step's factorisation before it factorises its own.
+const MAX_STALE_ITERATIONS: usize = 6;
+
 /// Water below this (kg/m³) after a multistep step triggers a backward-Euler redo.
 const POSITIVITY_TOLERANCE_KG_M3: f64 = 1e-9;
 
@@ -942,6 +945,12 @@ struct Workspace {
     power_column_active: bool,
     power_column_solution: Vec<f64>,
     solver: SparseSolver,
+    /// The step (h, a0, θ) whose Newton matrix `solver` holds factorised; reused by the next
+    /// step of the same kind while its iteration contracts (a chord iteration across steps).
+    factored_for: Option<(f64, f64, f64)>,
+    /// The next assembly must fill `values` (the Newton matrix); false when the iteration goes on
+    /// with the factorisation it has, and only the residual is needed.
+    need_jacobian: bool,
     split: Option<SplitWork>,
     solid: Option<SolidWork>,
     /// Water leaving each control volume as vapour (boiling inside it, evaporation from its faces)
@@ -964,6 +973,8 @@ impl Workspace {
             power_column_active: false,
             power_column_solution: vec![0.0; n],
             solver: SparseSolver::new(model.symbolic.clone()),
+            factored_for: None,
+            need_jacobian: true,
             solid: model.solid.as_ref().map(|sp| sp.model.work()),
             vapour_rate_kg_s: vec![0.0; model.moisture.as_ref().map_or(0, |m| m.grid.volume_m3.len())],
             split: model.splitting.as_ref().map(|sp| SplitWork {
@@ -1224,10 +1235,26 @@ impl Twin {
         let mut temps = std::mem::take(&mut self.work.candidate);
         let mut last_update = f64::INFINITY;
         let mut previous_update = f64::INFINITY;
-        let mut factored = false;
+        // A factorisation left by an earlier step with the same h and weights is tried first.
+        let key = (h, weights.a0, weights.theta);
+        let mut stale = self.work.factored_for == Some(key);
+        let mut factored = stale;
         let mut worst = 0;
         let mut iterations = 0;
         let result = loop {
+            // Modified Newton: keep the factorisation while the updates contract fast enough.
+            // Only near convergence (updates within 100× the tolerance, contracting fast), where a
+            // slightly stale Jacobian cannot throw the iterate off; a slow step falls back to full
+            // Newton after a few iterations. An earlier step's factorisation (same h and weights)
+            // is kept while every update shrinks fast. Decided before the assembly, which then
+            // skips the matrix when it is not needed.
+            let contracting = last_update <= JACOBIAN_REUSE_CONTRACTION * previous_update
+                && last_update <= 100.0 * time.newton_tolerance_k
+                && iterations < 4;
+            let stale_contracting = stale
+                && last_update <= JACOBIAN_REUSE_CONTRACTION * previous_update
+                && iterations < MAX_STALE_ITERATIONS;
+            self.work.need_jacobian = model.splitting.is_some() || !(factored && (contracting || stale_contracting));
             let rates = match assemble(model, s, &temps, weights, h, inputs, &mut self.work) {
                 Ok(r) => r,
                 Err(e) => break Err(e),
@@ -1253,21 +1280,17 @@ impl Twin {
                     break Err(e);
                 }
             } else {
-                // Modified Newton: keep the factorisation while the updates contract fast enough.
-                // Only near convergence (updates within 100× the tolerance, contracting fast), where a
-                // slightly stale Jacobian cannot throw the iterate off; a slow step falls back to
-                // full Newton after a few iterations.
-                let contracting = last_update <= JACOBIAN_REUSE_CONTRACTION * previous_update
-                    && last_update <= 100.0 * time.newton_tolerance_k
-                    && iterations < 4;
-                if !(factored && contracting) {
+                if self.work.need_jacobian {
                     if let Err(source) = self.work.solver.factorize(model.pattern.matrix(&self.work.values)) {
+                        self.work.factored_for = None;
                         break Err(TwinError::Solver {
                             clock_s: s.clock_s + h,
                             source,
                         });
                     }
                     factored = true;
+                    stale = false;
+                    self.work.factored_for = Some(key);
                     s.stats.factorizations += 1;
                 }
                 for r in self.work.residual.iter_mut() {
@@ -1668,6 +1691,7 @@ fn assemble(
             let kernel = HeatKernel {
                 exact_jacobian: true,
                 water_enthalpy: false,
+                jacobian: work.need_jacobian,
             };
             let conduction_coords = if deformed { current_coords(el) } else { coords };
             element_heat(
@@ -1685,9 +1709,11 @@ fn assemble(
             let eh = &work.element;
             scatter_vector(&mut work.moment, el, &eh.enthalpy_moment.into());
             scatter_vector(&mut work.flux, el, &eh.conduction.into());
-            for (i, row) in positions.iter().take(9).enumerate() {
-                for (j, &p) in row.iter().enumerate() {
-                    work.values[p] += eh.jacobian[(i, j)];
+            if work.need_jacobian {
+                for (i, row) in positions.iter().take(9).enumerate() {
+                    for (j, &p) in row.iter().enumerate() {
+                        work.values[p] += eh.jacobian[(i, j)];
+                    }
                 }
             }
             continue;
@@ -1709,6 +1735,7 @@ fn assemble(
             HeatKernel {
                 exact_jacobian: exact,
                 water_enthalpy: true,
+                jacobian: work.need_jacobian,
             },
             &mut work.element,
         )
@@ -1716,9 +1743,11 @@ fn assemble(
         let eh = &work.element;
         scatter_vector(&mut work.moment, el, &eh.enthalpy_moment.into());
         scatter_vector(&mut work.flux, el, &eh.conduction.into());
-        scatter_matrix(&mut work.values, &model.element_positions[e], |i, j| {
-            eh.jacobian[(i, j)]
-        });
+        if work.need_jacobian {
+            scatter_matrix(&mut work.values, &model.element_positions[e], |i, j| {
+                eh.jacobian[(i, j)]
+            });
+        }
     }
 
     if let Some(m) = &model.moisture {

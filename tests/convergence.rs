@@ -68,6 +68,7 @@ fn manufactured_l2_error(n: usize) -> f64 {
     let kernel = HeatKernel {
         exact_jacobian: true,
         water_enthalpy: true,
+        jacobian: true,
     };
     for (e, el) in mesh.elements.iter().enumerate() {
         let coords = mesh.element_coords(e);

@@ -63,10 +63,12 @@ fn burger_energy_balance_closes() {
             "{name}: residual {:.3e}",
             b.residual_fraction
         );
-        // Round-off: ~10³ steps of a Newton tolerance of 1e-4 K leave ~1e-9 of the supply.
+        // The Newton tolerance: ~10³ steps stopped at updates ≤ 1e-4 K leave ~1e-9 of the supply
+        // with full Newton, a few 1e-8 with factorisations reused across steps (the last update
+        // contracts linearly, not quadratically).
         assert!(
-            b.residual_fraction.abs() <= 1e-8,
-            "{name}: residual {:.3e} above round-off",
+            b.residual_fraction.abs() <= 1e-7,
+            "{name}: residual {:.3e} above the Newton tolerance's share",
             b.residual_fraction
         );
         assert!(b.evaporation_j > 0.0 && b.lost_to_air_j > 0.0 && b.stored_product_j > 0.0);

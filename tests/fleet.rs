@@ -106,6 +106,7 @@ async fn two_shards_serve_four_hobs_and_survive_each_other() {
                 noise_k: 0.0,
                 target_c: None,
                 publish_pan: true,
+                seed: 1,
             };
             let session = session.clone();
             tokio::spawn(async move { emulator::run(&session, config, std::future::pending()).await })

@@ -102,6 +102,7 @@ async fn twin_follows_the_emulator_and_matches_an_offline_run() {
             noise_k: 0.0,
             target_c: None,
             publish_pan: true,
+            seed: 1,
         },
         std::future::pending(),
     )
@@ -251,6 +252,7 @@ async fn power_only_hob_drives_a_simulated_pan() {
             noise_k: 0.0,
             target_c: None,
             publish_pan: false,
+            seed: 1,
         },
         std::future::pending(),
     )
