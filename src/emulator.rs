@@ -257,7 +257,7 @@ pub fn write_session(
             // Written at once: chunks close by size, never by the machine's speed.
             flush_interval: Duration::from_secs(24 * 3600),
             metadata,
-            compression_threads: 0,
+            ..WriterOptions::default()
         },
     )?;
     let sink = writer.sink();

@@ -152,6 +152,8 @@ pub struct WriterOptions {
     /// zstd compression threads: 0 compresses on the writer thread, and byte-for-byte the same
     /// file for the same messages.
     pub compression_threads: u32,
+    /// Close a chunk once it holds this many bytes (uncompressed).
+    pub chunk_size_bytes: u64,
 }
 
 impl Default for WriterOptions {
@@ -160,6 +162,7 @@ impl Default for WriterOptions {
             flush_interval: Duration::from_secs(2),
             metadata: BTreeMap::new(),
             compression_threads: 0,
+            chunk_size_bytes: mcap::WriteOptions::DEFAULT_CHUNK_SIZE,
         }
     }
 }
@@ -230,6 +233,7 @@ impl McapWriter {
         let mut writer = mcap::WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
             .compression_threads(options.compression_threads)
+            .chunk_size(Some(options.chunk_size_bytes))
             .profile(PROFILE)
             .library(format!("hobtwin {}", env!("CARGO_PKG_VERSION")))
             .create(BufWriter::new(file))
@@ -636,6 +640,36 @@ impl ReadState {
     }
 }
 
+/// The largest chunk the reader decompresses (bytes); the writer closes chunks at 1 MiB.
+const MAX_CHUNK_BYTES: u64 = 1 << 30;
+
+/// zstd of JSON reaches ~10–50×; a chunk claiming more than this is damaged.
+const MAX_COMPRESSION_RATIO: u64 = 1000;
+
+/// The records of a chunk: decompressed within its stated size, its CRC checked, and its records
+/// read with lengths bounded by the decompressed bytes (the library's chunk reader trusts a
+/// damaged record length and would try to allocate it).
+fn chunk_records(
+    header: &mcap::records::ChunkHeader,
+    data: &[u8],
+) -> Result<Vec<mcap::records::Record<'static>>, String> {
+    let size = header.uncompressed_size as usize;
+    let raw: Vec<u8> = match header.compression.as_str() {
+        "" => data.to_vec(),
+        "zstd" => zstd::bulk::decompress(data, size).map_err(|e| format!("zstd: {e}"))?,
+        other => return Err(format!("unsupported compression '{other}'")),
+    };
+    if raw.len() != size {
+        return Err(format!("decompressed to {} bytes, the header says {size}", raw.len()));
+    }
+    if header.uncompressed_crc != 0 && crc32fast::hash(&raw) != header.uncompressed_crc {
+        return Err("CRC mismatch".into());
+    }
+    mcap::read::LinearReader::sans_magic(&raw)
+        .map(|r| r.map(|r| r.into_owned()).map_err(|e| e.to_string()))
+        .collect()
+}
+
 fn parse_unchecked(bytes: &[u8]) -> Result<Recording, String> {
     use mcap::records::Record;
     let mut state = ReadState::default();
@@ -665,9 +699,17 @@ fn parse_unchecked(bytes: &[u8]) -> Result<Recording, String> {
         match record {
             Ok(Record::Chunk { header, data }) => {
                 chunks += 1;
-                let inner: Result<Vec<Record<'_>>, _> = match mcap::read::ChunkReader::new(header, &data) {
-                    Ok(reader) => reader.collect(),
-                    Err(e) => Err(e),
+                // A damaged header can claim any size, and the decompressor would allocate it.
+                let plausible = header.compressed_size <= data.len() as u64
+                    && header.uncompressed_size <= MAX_CHUNK_BYTES
+                    && header.uncompressed_size <= MAX_COMPRESSION_RATIO * header.compressed_size.max(1);
+                let inner: Result<Vec<Record<'_>>, String> = if !plausible {
+                    Err(format!(
+                        "implausible sizes: {} bytes compressed to {}",
+                        header.uncompressed_size, header.compressed_size
+                    ))
+                } else {
+                    chunk_records(&header, &data)
                 };
                 match inner {
                     Ok(records) => records.into_iter().for_each(|r| state.record(r)),

@@ -4,61 +4,13 @@
 mod common;
 
 use std::collections::BTreeMap;
-use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use hobtwin::emulator::{self, EmulatorConfig};
 use hobtwin::payload::CoreTemperature;
-use hobtwin::service::{self, ServeConfig, Status};
+use hobtwin::service::{ServeConfig, Status};
 
-/// Two sessions: the first listens on a free loopback port, the second connects to it.
-async fn session_pair() -> (zenoh::Session, zenoh::Session) {
-    let port = common::free_port();
-    let endpoint = format!("tcp/127.0.0.1:{port}");
-    let a = zenoh::open(service::session_config(&[], std::slice::from_ref(&endpoint), None).unwrap())
-        .await
-        .unwrap();
-    let mut b_config = service::session_config(&[], &[], None).unwrap();
-    b_config
-        .insert_json5("connect/endpoints", &serde_json::to_string(&[endpoint]).unwrap())
-        .unwrap();
-    let b = zenoh::open(b_config).await.unwrap();
-    tokio::time::sleep(Duration::from_millis(300)).await;
-    (a, b)
-}
-
-/// The service on session `a` until the returned sender fires; the task gives back the report
-/// and the session.
-fn spawn_service(
-    a: zenoh::Session,
-    config: ServeConfig,
-) -> (
-    tokio::sync::oneshot::Sender<()>,
-    tokio::task::JoinHandle<anyhow::Result<(hobtwin::service::ServeReport, zenoh::Session)>>,
-) {
-    let (stop_tx, task) = service::spawn(a.clone(), config);
-    (
-        stop_tx,
-        tokio::spawn(async move { task.await.expect("service task").map(|r| (r, a)) }),
-    )
-}
-
-/// Collects every sample on `key` as (key, JSON text).
-async fn collect(session: &zenoh::Session, key: String) -> Arc<Mutex<Vec<(String, String)>>> {
-    let seen = Arc::new(Mutex::new(Vec::new()));
-    let out = seen.clone();
-    // A callback never blocks zenoh; the subscriber lives as long as the session (background).
-    session
-        .declare_subscriber(key)
-        .callback(move |s| {
-            let text = s.payload().try_to_string().map(|t| t.to_string()).unwrap_or_default();
-            out.lock().unwrap().push((s.key_expr().as_str().to_string(), text));
-        })
-        .background()
-        .await
-        .unwrap();
-    seen
-}
+use common::{collect, session_pair, spawn_service};
 
 fn short_burger() -> hobtwin::scene::Scene {
     let mut scene = common::shipped("burger-f2.toml");
