@@ -147,16 +147,6 @@ impl HobEmulator {
             };
             out.push(("event", serde_json::to_vec(&event)?));
         }
-        if clock >= self.end_s - 1e-9 {
-            let event = Event {
-                event: EventKind::Removed,
-                scene: None,
-                source_time_s: clock,
-            };
-            out.push(("event", serde_json::to_vec(&event)?));
-            self.done = true;
-            return Ok(Some(out));
-        }
         let o = self.twin.outputs();
         let pan_c = o.pan_sensor_c + self.noise_k * self.noise.gaussian();
         if self.publish_pan {
@@ -177,6 +167,16 @@ impl HobEmulator {
             power_w: o.power_w,
             core_c: o.core_c,
         });
+        // The last samples, then the product comes off.
+        if clock >= self.end_s - 1e-9 {
+            let event = Event {
+                event: EventKind::Removed,
+                scene: None,
+                source_time_s: clock,
+            };
+            out.push(("event", serde_json::to_vec(&event)?));
+            self.done = true;
+        }
         Ok(Some(out))
     }
 

@@ -78,6 +78,7 @@ impl SymbolicFactorization {
     }
 }
 
+#[derive(Clone)]
 enum Numeric {
     Cholesky(Vec<f64>),
     Lu(Box<NumericLu<usize, f64>>),
@@ -117,6 +118,14 @@ impl SparseSolver {
 
     pub fn kind(&self) -> LinearSolverKind {
         self.symbolic.kind()
+    }
+
+    /// A solver holding the same factorisation (with its own scratch space): a forked twin goes on
+    /// exactly as the original.
+    pub fn fork(&self) -> SparseSolver {
+        let mut solver = SparseSolver::new(self.symbolic.clone());
+        solver.numeric = self.numeric.clone();
+        solver
     }
 
     /// Factorises `matrix`, whose pattern must be the one the symbolic factorisation came from

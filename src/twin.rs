@@ -1069,10 +1069,14 @@ impl Twin {
     }
     /// An independent twin with a copy of this one's state (e.g. for forecasting).
     pub fn fork(&self) -> Twin {
+        let mut work = Workspace::new(&self.model);
+        // The factorisation the next step may reuse: with it the fork steps exactly as this twin.
+        work.solver = self.work.solver.fork();
+        work.factored_for = self.work.factored_for;
         Twin {
             model: self.model.clone(),
             state: self.state.clone(),
-            work: Workspace::new(&self.model),
+            work,
         }
     }
 

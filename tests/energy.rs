@@ -121,6 +121,16 @@ fn forked_twin_continues_identically() {
     let b = fork.step(60.0, &Inputs::default()).unwrap();
     // Debug text compares NaN (fields not modelled) as equal too.
     assert_eq!(format!("{a:?}"), format!("{b:?}"));
+    // Forked between steps of the same length (and BDF2 weights), the fork reuses the same
+    // factorisation.
+    twin.step(1.0, &Inputs::default()).unwrap();
+    twin.step(1.0, &Inputs::default()).unwrap();
+    let mut fork = twin.fork();
+    for _ in 0..3 {
+        let a = twin.step(1.0, &Inputs::default()).unwrap();
+        let b = fork.step(1.0, &Inputs::default()).unwrap();
+        assert_eq!(format!("{a:?}"), format!("{b:?}"));
+    }
     let hotter = fork
         .step(
             60.0,
