@@ -8,7 +8,7 @@
 
 use nalgebra::{SMatrix, SVector};
 
-use crate::element::{axisymmetric_measure, q9_point, DegenerateElement};
+use crate::element::{axisymmetric_measure, q9_point, DegenerateElement, Q9Point};
 use crate::material::{water_enthalpy, Material};
 use crate::quadrature::{tensor_points, GAUSS_3};
 
@@ -67,24 +67,73 @@ pub fn element_heat(
     kernel: HeatKernel,
     out: &mut ElementHeat,
 ) -> Result<(), DegenerateElement> {
+    let storage = ElementGeometry::new(coords)?;
+    let conduction = if conduction_coords != coords {
+        ElementGeometry::new(conduction_coords)?
+    } else {
+        storage
+    };
+    element_heat_on(
+        &storage,
+        &conduction,
+        temps,
+        water,
+        material,
+        capacity_coefficient,
+        flux_coefficient,
+        kernel,
+        out,
+    );
+    Ok(())
+}
+
+/// A Q9 element's geometry at its 3×3 Gauss points: shape values, gradients and the axisymmetric
+/// measure. Computed once per shape (the reference shape once per model, the deformed one once
+/// per mechanics update), not at every assembly.
+#[derive(Debug, Clone, Copy)]
+pub struct ElementGeometry {
+    pub points: [Q9Point; 9],
+    /// 2π r |J| w at each point (m³).
+    pub measure: [f64; 9],
+}
+
+impl ElementGeometry {
+    pub fn new(coords: &[[f64; 2]; 9]) -> Result<ElementGeometry, DegenerateElement> {
+        let mut points = [None; 9];
+        let mut measure = [0.0; 9];
+        for (k, (xi, eta, w)) in tensor_points(GAUSS_3).enumerate() {
+            let p = q9_point(coords, xi, eta)?;
+            measure[k] = axisymmetric_measure(p.r, p.det_jacobian, w);
+            points[k] = Some(p);
+        }
+        Ok(ElementGeometry {
+            points: points.map(|p| p.expect("nine Gauss points")),
+            measure,
+        })
+    }
+}
+
+/// [`element_heat`] on precomputed geometries: `storage` of the reference element, `conduction`
+/// of the element where it is now.
+#[allow(clippy::too_many_arguments)] // the kernel's inputs are all distinct physical quantities
+pub fn element_heat_on(
+    storage: &ElementGeometry,
+    conduction: &ElementGeometry,
+    temps: &[f64; 9],
+    water: &[f64; 9],
+    material: &Material,
+    capacity_coefficient: f64,
+    flux_coefficient: f64,
+    kernel: HeatKernel,
+    out: &mut ElementHeat,
+) {
     out.enthalpy_moment.fill(0.0);
     out.conduction.fill(0.0);
     out.jacobian.fill(0.0);
     let exact = if kernel.exact_jacobian { 1.0 } else { 0.0 };
-    let deformed = conduction_coords != coords;
-    for (xi, eta, w) in tensor_points(GAUSS_3) {
-        let p = q9_point(coords, xi, eta)?;
-        let dv = axisymmetric_measure(p.r, p.det_jacobian, w);
-        let pc = if deformed {
-            q9_point(conduction_coords, xi, eta)?
-        } else {
-            p
-        };
-        let dvc = if deformed {
-            axisymmetric_measure(pc.r, pc.det_jacobian, w)
-        } else {
-            dv
-        };
+    for q in 0..9 {
+        let (p, dv) = (&storage.points[q], storage.measure[q]);
+        let (pc, dvc) = (&conduction.points[q], conduction.measure[q]);
         let (mut t, mut cw, mut gr, mut gz) = (0.0, 0.0, 0.0, 0.0);
         for a in 0..9 {
             t += p.shape[a] * temps[a];
@@ -119,7 +168,6 @@ pub fn element_heat(
             }
         }
     }
-    Ok(())
 }
 
 /// ∫ N_i dΩ over the element (m³): distributes a uniform volumetric source.

@@ -153,6 +153,21 @@ pub struct SolidWork {
     use_lu: bool,
 }
 
+impl SolidWork {
+    /// A work space holding the same factorisation: a forked twin's next solve goes exactly as
+    /// the original's.
+    pub fn fork(&self) -> SolidWork {
+        SolidWork {
+            values: self.values.clone(),
+            residual: self.residual.clone(),
+            solver: self.solver.fork(),
+            lu: self.lu.as_ref().map(SparseSolver::fork),
+            factored: self.factored,
+            use_lu: self.use_lu,
+        }
+    }
+}
+
 /// Settings of the Newton iteration.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct NewtonSettings {
@@ -594,9 +609,8 @@ impl SolidModel {
         let mut increment = 1.0f64;
         let mut increments = 0;
         let (mut total_iterations, mut total_factorizations, mut total_indefinite) = (0, 0, 0);
-        // Each call starts from a fresh tangent, so that its result depends only on its inputs
-        // (a forked twin continues identically); within the call a tangent may be reused.
-        work.factored = false;
+        // The tangent of the last solve is tried first (kept while the updates contract); a forked
+        // twin carries it (`SolidWork::fork`), so it continues identically.
         let mut saved = u.to_vec();
         let mut target_growth = growth.to_vec();
         loop {

@@ -17,7 +17,7 @@ use crate::convection::convection_face;
 use crate::element::{axisymmetric_measure, edge_point, q9_shape};
 use crate::energy::{EnergyBalance, EnergyLedger, HeatRates, WaterBalance};
 use crate::evaporation::{evaporation_face, EvaporationLaw};
-use crate::heat::{element_heat, element_volume_weights, ElementHeat, HeatKernel};
+use crate::heat::{element_heat_on, element_volume_weights, ElementGeometry, ElementHeat, HeatKernel};
 use crate::hob::FryingSensorControl;
 use crate::material::{water, water_enthalpy, Material, ZERO_CELSIUS_K};
 use crate::mechanics::{
@@ -217,6 +217,8 @@ pub struct Model {
     pan_material: Option<Material>,
     pattern: SparsityPattern,
     element_positions: Vec<[[usize; 9]; 9]>,
+    /// Each element's reference geometry at its Gauss points (storage is integrated on it).
+    element_geometry: Vec<ElementGeometry>,
     face_positions: Vec<[[usize; 3]; 3]>,
     contact_positions: Vec<ContactPositions>,
     symbolic: SymbolicFactorization,
@@ -763,7 +765,17 @@ impl Model {
             }),
             None => None,
         };
+        let element_geometry = (0..mesh.elements.len())
+            .map(|e| {
+                ElementGeometry::new(&mesh.element_coords(e)).map_err(|d| TwinError::DegenerateElement {
+                    element: e,
+                    body: mesh.element_body[e],
+                    det_jacobian: d.det_jacobian,
+                })
+            })
+            .collect::<Result<Vec<_>, _>>()?;
         Ok(Model {
+            element_geometry,
             solid,
             splitting,
             product_initial_mass_kg: product_volume_m3 * product_material.density_kg_m3(initial_water_kg_m3),
@@ -916,6 +928,10 @@ pub struct TwinState {
     pub stats: SolverStats,
     /// Displacement (u_r, u_z) of every product node (m), with `[mechanics]`; else empty.
     pub displacement_m: Vec<f64>,
+    /// The displacement of the equilibrium before (m) and the clock time between the two (s):
+    /// the next solve starts from their linear extrapolation.
+    previous_displacement_m: Vec<f64>,
+    previous_mechanics_interval_s: f64,
     /// The growth θ per product node at which `displacement_m` is in equilibrium.
     solid_growth: Vec<f64>,
     /// The deformed shape at the last equilibrium.
@@ -925,6 +941,8 @@ pub struct TwinState {
     /// Current node positions (m) that conduction and the product's faces see; empty while the
     /// product is undeformed or its transport is kept on the reference shape.
     current_nodes: Vec<[f64; 2]>,
+    /// Counts the changes of `current_nodes` (the workspace caches their geometry).
+    shape_version: u64,
     /// Pull-back factor (J C⁻¹)_dd of each water link's transmissibility; empty when undeformed.
     link_scale: Vec<f64>,
     /// Water that left each product control volume as vapour since switch-on, per reference volume
@@ -948,6 +966,9 @@ struct Workspace {
     /// The step (h, a0, θ) whose Newton matrix `solver` holds factorised; reused by the next
     /// step of the same kind while its iteration contracts (a chord iteration across steps).
     factored_for: Option<(f64, f64, f64)>,
+    /// The geometry of the elements where they are now, for `state.shape_version`.
+    current_geometry: Vec<ElementGeometry>,
+    current_geometry_version: Option<u64>,
     /// The next assembly must fill `values` (the Newton matrix); false when the iteration goes on
     /// with the factorisation it has, and only the residual is needed.
     need_jacobian: bool,
@@ -975,6 +996,8 @@ impl Workspace {
             solver: SparseSolver::new(model.symbolic.clone()),
             factored_for: None,
             need_jacobian: true,
+            current_geometry: Vec::new(),
+            current_geometry_version: None,
             solid: model.solid.as_ref().map(|sp| sp.model.work()),
             vapour_rate_kg_s: vec![0.0; model.moisture.as_ref().map_or(0, |m| m.grid.volume_m3.len())],
             split: model.splitting.as_ref().map(|sp| SplitWork {
@@ -1038,6 +1061,8 @@ impl Twin {
             ledger_at_placement: EnergyLedger::default(),
             product_enthalpy_at_placement_j: 0.0,
             stats: SolverStats::default(),
+            previous_displacement_m: Vec::new(),
+            previous_mechanics_interval_s: 0.0,
             displacement_m: model
                 .solid
                 .as_ref()
@@ -1053,6 +1078,7 @@ impl Twin {
             shape: None,
             mechanics_clock_s: f64::NEG_INFINITY,
             current_nodes: Vec::new(),
+            shape_version: 0,
             link_scale: Vec::new(),
             vaporised_kg_m3: vec![0.0; model.moisture.as_ref().map_or(0, |m| m.grid.volume_m3.len())],
         };
@@ -1073,6 +1099,7 @@ impl Twin {
         // The factorisation the next step may reuse: with it the fork steps exactly as this twin.
         work.solver = self.work.solver.fork();
         work.factored_for = self.work.factored_for;
+        work.solid = self.work.solid.as_ref().map(SolidWork::fork);
         Twin {
             model: self.model.clone(),
             state: self.state.clone(),
@@ -1420,9 +1447,31 @@ impl Twin {
             .collect();
         let work = self.work.solid.as_mut().expect("a solid work space with mechanics");
         let s = &mut self.state;
-        let (_, report) = sp
-            .model
-            .solve_continued(
+        let equilibrium = s.displacement_m.clone();
+        let interval_s = s.clock_s - s.mechanics_clock_s;
+        // Start from the extrapolation of the last two equilibria (shrinkage is smooth in time):
+        // about one Newton iteration fewer; if that start fails, from the last equilibrium.
+        let extrapolated = s.previous_displacement_m.len() == equilibrium.len()
+            && s.previous_mechanics_interval_s > 0.0
+            && interval_s > 0.0;
+        if extrapolated {
+            let ratio = interval_s / s.previous_mechanics_interval_s;
+            for (u, prev) in s.displacement_m.iter_mut().zip(&s.previous_displacement_m) {
+                *u += ratio * (*u - prev);
+            }
+        }
+        let mut solved = sp.model.solve_continued(
+            &sp.law,
+            &s.solid_growth,
+            &growth,
+            &temperature_k,
+            &mut s.displacement_m,
+            work,
+            sp.settings,
+        );
+        if solved.is_err() && extrapolated {
+            s.displacement_m.copy_from_slice(&equilibrium);
+            solved = sp.model.solve_continued(
                 &sp.law,
                 &s.solid_growth,
                 &growth,
@@ -1430,11 +1479,14 @@ impl Twin {
                 &mut s.displacement_m,
                 work,
                 sp.settings,
-            )
-            .map_err(|source| TwinError::Mechanics {
-                clock_s: s.clock_s,
-                source,
-            })?;
+            );
+        }
+        let (_, report) = solved.map_err(|source| TwinError::Mechanics {
+            clock_s: s.clock_s,
+            source,
+        })?;
+        s.previous_displacement_m = equilibrium;
+        s.previous_mechanics_interval_s = interval_s;
         s.stats.mechanics_solves += 1;
         s.stats.mechanics_iterations += report.iterations;
         s.stats.mechanics_indefinite += report.indefinite_tangents;
@@ -1444,6 +1496,7 @@ impl Twin {
         s.mechanics_clock_s = s.clock_s;
         if sp.deformed_transport {
             s.current_nodes = sp.model.current_positions(mesh, &s.displacement_m);
+            s.shape_version += 1;
             if let Some(m) = &self.model.moisture {
                 s.link_scale = m
                     .grid
@@ -1663,7 +1716,11 @@ fn assemble(
 ) -> Result<HeatRates, TwinError> {
     let mesh = &model.mesh;
     let (ch, theta) = (weights.a0 / h, weights.theta);
-    work.values.fill(0.0);
+    // Without the matrix, what the terms below add to `values` is never read (and cleared before
+    // the next assembly that needs it).
+    if work.need_jacobian {
+        work.values.fill(0.0);
+    }
     work.moment.fill(0.0);
     work.flux.fill(0.0);
     let mut rates = HeatRates::default();
@@ -1687,20 +1744,32 @@ fn assemble(
         body: mesh.element_body[e],
         det_jacobian: d.det_jacobian,
     };
+    // The product's current geometry, once per shape (the mechanics moves it every few seconds).
+    if deformed && work.current_geometry_version != Some(state.shape_version) {
+        work.current_geometry.clear();
+        for (e, el) in mesh.elements.iter().enumerate() {
+            work.current_geometry.push(if mesh.element_body[e] == Body::Product {
+                ElementGeometry::new(&current_coords(el)).map_err(|d| degenerate(e, d))?
+            } else {
+                model.element_geometry[e]
+            });
+        }
+        work.current_geometry_version = Some(state.shape_version);
+    }
     for (e, el) in mesh.elements.iter().enumerate() {
+        let storage = &model.element_geometry[e];
+        let conduction = if deformed { &work.current_geometry[e] } else { storage };
         let t_e = el.map(|n| temps[n]);
         let w_e = el.map(|n| model.water_at(temps, n));
         if let Some(positions) = model.moisture.as_ref().and_then(|m| m.element_positions[e].as_ref()) {
-            let coords = mesh.element_coords(e);
             let kernel = HeatKernel {
                 exact_jacobian: true,
                 water_enthalpy: false,
                 jacobian: work.need_jacobian,
             };
-            let conduction_coords = if deformed { current_coords(el) } else { coords };
-            element_heat(
-                &coords,
-                &conduction_coords,
+            element_heat_on(
+                storage,
+                conduction,
                 &t_e,
                 &w_e,
                 model.material(e),
@@ -1708,8 +1777,7 @@ fn assemble(
                 theta,
                 kernel,
                 &mut work.element,
-            )
-            .map_err(|d| degenerate(e, d))?;
+            );
             let eh = &work.element;
             scatter_vector(&mut work.moment, el, &eh.enthalpy_moment.into());
             scatter_vector(&mut work.flux, el, &eh.conduction.into());
@@ -1722,15 +1790,9 @@ fn assemble(
             }
             continue;
         }
-        let coords = mesh.element_coords(e);
-        let conduction_coords = if deformed && mesh.element_body[e] == Body::Product {
-            current_coords(el)
-        } else {
-            coords
-        };
-        element_heat(
-            &coords,
-            &conduction_coords,
+        element_heat_on(
+            storage,
+            conduction,
             &t_e,
             &w_e,
             model.material(e),
@@ -1742,8 +1804,7 @@ fn assemble(
                 jacobian: work.need_jacobian,
             },
             &mut work.element,
-        )
-        .map_err(|d| degenerate(e, d))?;
+        );
         let eh = &work.element;
         scatter_vector(&mut work.moment, el, &eh.enthalpy_moment.into());
         scatter_vector(&mut work.flux, el, &eh.conduction.into());
