@@ -42,6 +42,9 @@ enum Command {
     Record(RecordArgs),
     /// Play a recorded session (MCAP) onto Zenoh in log-time order, paced on the wall clock.
     Replay(ReplayArgs),
+    /// Recorder benchmark: messages per second published to a recorder in this process, and how
+    /// many it received and wrote (count in = count written).
+    BenchRecord(BenchRecordArgs),
     /// A Zenoh router in this process (for a fleet without zenohd), until Ctrl-C or SIGTERM.
     Router {
         /// Endpoint to listen on.
@@ -148,6 +151,22 @@ struct RecordArgs {
     /// The scene being cooked, for the file's metadata.
     #[arg(long)]
     scene: Option<String>,
+}
+
+#[derive(clap::Args)]
+struct BenchRecordArgs {
+    /// Publication rates to try (messages per second), one run each.
+    #[arg(long, value_delimiter = ',', default_values_t = vec![10_000, 20_000, 50_000])]
+    rates: Vec<u64>,
+    /// Seconds of publishing per run.
+    #[arg(long, default_value_t = 3.0)]
+    seconds: f64,
+    /// Hobs the messages are spread over (one pan-temperature topic each).
+    #[arg(long, default_value_t = 100)]
+    hobs: usize,
+    /// Also write the table as Markdown to this file.
+    #[arg(long)]
+    markdown: Option<PathBuf>,
 }
 
 #[derive(clap::Args)]
@@ -373,6 +392,7 @@ fn main() -> Result<()> {
         Command::Emulate(args) => runtime()?.block_on(run_emulate(args)),
         Command::Router { listen } => runtime()?.block_on(run_router(listen)),
         Command::Record(args) => runtime()?.block_on(run_record(args)),
+        Command::BenchRecord(args) => runtime()?.block_on(run_bench_record(args)),
         Command::Replay(args) => runtime()?.block_on(run_replay(args)),
         Command::BenchLive(args) => runtime()?.block_on(run_bench_live(args)),
         Command::Calibrate(args) => run_calibrate(args),
@@ -1322,4 +1342,115 @@ fn run_simulate_replay(args: OfflineReplayArgs, csv: Option<PathBuf>) -> Result<
         )?;
     }
     emit(&report)
+}
+
+async fn run_bench_record(args: BenchRecordArgs) -> Result<()> {
+    anyhow::ensure!(
+        args.seconds.is_finite() && args.seconds > 0.0 && args.hobs > 0,
+        "--seconds and --hobs must be positive"
+    );
+    let port = std::net::TcpListener::bind("127.0.0.1:0")?.local_addr()?.port();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let recorder_session = zenoh::open(hobtwin::service::session_config(
+        &[],
+        std::slice::from_ref(&endpoint),
+        None,
+    )?)
+    .await
+    .map_err(|e| anyhow::anyhow!("opening the recorder's session: {e}"))?;
+    let mut config = hobtwin::service::session_config(&[], &[], None)?;
+    config
+        .insert_json5("connect/endpoints", &serde_json::to_string(&[&endpoint])?)
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let publisher_session = zenoh::open(config)
+        .await
+        .map_err(|e| anyhow::anyhow!("opening the publisher's session: {e}"))?;
+    tokio::time::sleep(std::time::Duration::from_millis(500)).await;
+    let dir = std::env::temp_dir().join(format!("hobtwin-bench-record-{}", std::process::id()));
+    std::fs::create_dir_all(&dir)?;
+    let mut table = String::from(
+        "| target (msg/s) | published | received | written | lost | achieved (msg/s) | file (kB) |\n|---:|---:|---:|---:|---:|---:|---:|\n",
+    );
+    for &rate in &args.rates {
+        let out = dir.join(format!("bench-{rate}.mcap"));
+        let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
+        let session = recorder_session.clone();
+        let record_config = hobtwin::recording::RecordConfig {
+            keys: vec!["bench/hob/**".into()],
+            out: out.clone(),
+            writer: Default::default(),
+        };
+        let recorder = tokio::spawn(async move {
+            hobtwin::recording::record(&session, record_config, async {
+                let _ = stop_rx.await;
+            })
+            .await
+        });
+        tokio::time::sleep(std::time::Duration::from_millis(300)).await;
+        let publishers: Vec<_> = {
+            let mut v = Vec::new();
+            for h in 0..args.hobs {
+                v.push(
+                    publisher_session
+                        .declare_publisher(format!("bench/hob/h{h}/pan/temperature"))
+                        .congestion_control(zenoh::qos::CongestionControl::Block)
+                        .await
+                        .map_err(|e| anyhow::anyhow!("declaring a publisher: {e}"))?,
+                );
+            }
+            v
+        };
+        let total = (rate as f64 * args.seconds).round() as u64;
+        let started = std::time::Instant::now();
+        // Paced in batches of 1 ms.
+        let per_ms = (rate as f64 / 1000.0).max(1.0);
+        let mut sent = 0u64;
+        while sent < total {
+            let due = ((started.elapsed().as_secs_f64() * 1000.0 + 1.0) * per_ms) as u64;
+            while sent < due.min(total) {
+                let h = (sent % args.hobs as u64) as usize;
+                let payload = format!(
+                    r#"{{"temperature_c": {:.3}, "source_time_s": {}}}"#,
+                    140.0 + (sent % 17) as f64 * 0.01,
+                    (sent / args.hobs as u64) as f64 * 0.5
+                );
+                publishers[h]
+                    .put(payload)
+                    .await
+                    .map_err(|e| anyhow::anyhow!("publishing: {e}"))?;
+                sent += 1;
+            }
+            tokio::time::sleep(std::time::Duration::from_micros(500)).await;
+        }
+        let publish_s = started.elapsed().as_secs_f64();
+        drop(publishers);
+        tokio::time::sleep(std::time::Duration::from_millis(500)).await;
+        let _ = stop_tx.send(());
+        let report = recorder.await??;
+        let read = hobtwin::recording::read_recording(&out)?;
+        let lost = sent - read.messages.len() as u64;
+        eprintln!(
+            "{rate} msg/s: published {sent} in {publish_s:.2} s, received {}, written {}, read back {}",
+            report.received,
+            report.written.messages,
+            read.messages.len()
+        );
+        use std::fmt::Write as _;
+        writeln!(
+            table,
+            "| {rate} | {sent} | {} | {} | {lost} | {:.0} | {:.0} |",
+            report.received,
+            report.written.messages,
+            sent as f64 / publish_s,
+            report.written.bytes as f64 / 1e3
+        )?;
+        let _ = std::fs::remove_file(&out);
+    }
+    let _ = std::fs::remove_dir(&dir);
+    publisher_session.close().await.map_err(|e| anyhow::anyhow!("{e}"))?;
+    recorder_session.close().await.map_err(|e| anyhow::anyhow!("{e}"))?;
+    if let Some(path) = &args.markdown {
+        std::fs::write(path, &table).with_context(|| format!("writing {}", path.display()))?;
+    }
+    emit(&table)
 }
