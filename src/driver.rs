@@ -2,12 +2,13 @@
 //! service and the offline replay share, so that both give the same numbers for the same inputs.
 //!
 //! Inputs are validated as they arrive ([`HobInbox::file`]) and applied in arrival order
-//! ([`HobDriver::apply`]). The twin advances on a grid of `step_s` in the hob's source time that
-//! starts when the product is placed: the step to grid point g is taken once a driving sample
-//! (pan temperature, or power for a power-only hob) at or after g has arrived, with the latest
-//! sample at or before g held over the step. The numbers therefore depend only on the samples and
-//! their order, never on when the service's wall-clock tick happened to run; with no new sample
-//! the twin waits (and the service reports the input stale) instead of guessing.
+//! ([`HobDriver::apply`]). The twin advances in the hob's source time: a driving sample (the pan
+//! temperature, or the power of a power-only hob) at least `step_s` after the twin's time steps the
+//! twin to that sample's time with its value held over the step (implicit in the boundary value, as
+//! the time integration is); samples in between are held and superseded. The numbers therefore
+//! depend only on the samples and their order, never on when the service's wall-clock tick happened
+//! to run; with no new sample the twin waits (and the service reports the input stale) instead of
+//! guessing.
 
 use std::collections::{BTreeMap, HashMap};
 use std::sync::{Arc, Mutex};
@@ -228,9 +229,6 @@ pub struct HobDriver {
     /// Latest accepted (value, source time s): °C and W.
     pan: Option<(f64, f64)>,
     power: Option<(f64, f64)>,
-    /// Source time of the step grid's origin (s) and the steps taken on it.
-    origin_s: f64,
-    grid_steps: u64,
     /// Source time the twin has reached (s).
     reached_s: f64,
     /// Why the twin cannot go on, until the next `placed` or `reset`.
@@ -243,8 +241,8 @@ pub struct HobDriver {
     pub last_rejection: Option<String>,
 }
 
-/// Grid points within this of a sample time count as at it (s).
-const GRID_TOLERANCE_S: f64 = 1e-9;
+/// A sample this much short of a full step still completes it (s): float noise of source times.
+const STEP_TOLERANCE_S: f64 = 1e-9;
 
 impl HobDriver {
     pub fn new(default_scene: &str) -> HobDriver {
@@ -254,8 +252,6 @@ impl HobDriver {
             mode: InputMode::MeasuredPan,
             pan: None,
             power: None,
-            origin_s: 0.0,
-            grid_steps: 0,
             reached_s: 0.0,
             failed: None,
             step_error: None,
@@ -344,20 +340,14 @@ impl HobDriver {
                 self.twin = Some(Twin::from_model(model));
                 self.mode = InputMode::MeasuredPower;
                 self.scene = name;
-                self.restart_grid(at_s);
+                self.restart_at(at_s);
             }
             Err(e) => self.failed = Some(e),
         }
     }
 
-    fn restart_grid(&mut self, at_s: f64) {
-        self.origin_s = at_s;
+    fn restart_at(&mut self, at_s: f64) {
         self.reached_s = at_s;
-        self.grid_steps = 0;
-    }
-
-    fn next_grid_s(&self, ctx: &DriverContext) -> f64 {
-        self.origin_s + (self.grid_steps + 1) as f64 * ctx.step_s
     }
 
     /// The held value of the driving stream.
@@ -375,8 +365,8 @@ impl HobDriver {
         }
     }
 
-    /// A driving sample (`value` at source time `at_s`): steps over the grid points before it
-    /// with the held value, then holds `value` and takes the step to a grid point at `at_s`.
+    /// A driving sample (`value` at source time `at_s`): held from now on, and the twin steps to
+    /// `at_s` with it once `at_s` is at least one step after the twin's time.
     fn drive(&mut self, at_s: f64, value: f64, ctx: &DriverContext, steps: &mut Vec<DriverStep>) {
         if at_s - self.reached_s > MAX_INPUT_GAP_S {
             self.reject(format!(
@@ -387,19 +377,9 @@ impl HobDriver {
             ));
             return;
         }
-        self.step_grid(at_s - GRID_TOLERANCE_S, ctx, steps);
         self.set_held((value, at_s));
-        self.step_grid(at_s + GRID_TOLERANCE_S, ctx, steps);
-    }
-
-    /// Steps to every grid point up to `until_s` with the held value.
-    fn step_grid(&mut self, until_s: f64, ctx: &DriverContext, steps: &mut Vec<DriverStep>) {
-        while self.failed.is_none() && self.next_grid_s(ctx) <= until_s {
-            let to_s = self.next_grid_s(ctx);
-            if !self.step_to(to_s, steps) {
-                return;
-            }
-            self.grid_steps += 1;
+        if self.failed.is_none() && at_s - self.reached_s >= ctx.step_s - STEP_TOLERANCE_S {
+            self.step_to(at_s, steps);
         }
     }
 
@@ -456,8 +436,8 @@ impl HobDriver {
                     && !self.placed()
                     && self.failed.is_none();
                 if on_power_twin {
-                    self.step_grid(at_s - GRID_TOLERANCE_S, ctx, steps);
-                    if at_s - self.reached_s > GRID_TOLERANCE_S && !self.step_to(at_s, steps) {
+                    // Up to the placement with the power held since the last step.
+                    if at_s - self.reached_s > STEP_TOLERANCE_S && !self.step_to(at_s, steps) {
                         return;
                     }
                 } else {
@@ -484,7 +464,7 @@ impl HobDriver {
                         self.scene = name;
                         self.failed = None;
                         self.removed = false;
-                        self.restart_grid(at_s);
+                        self.restart_at(at_s);
                     }
                     Err(e) => self.failed = Some(e.to_string()),
                 }

@@ -20,9 +20,12 @@
 //!   `Twin::step`), [`simulate`] (offline runs, CSV), [`bench`] (refinement studies and timing),
 //!   [`calibrate`] (fitting parameters to measured outcomes), [`analytical`] (closed-form
 //!   reference solutions).
-//! - Live: [`payload`] (the Zenoh topics' JSON and its validation), [`service`] (the live twin's
-//!   library `run` with an injected shutdown: a twin per hob, wall-clock steps), [`emulator`] (the
-//!   hob controller emulator).
+//! - Live: [`payload`] (the Zenoh topics' JSON and its validation), [`driver`] (one hob's twin
+//!   driven by its input stream on a grid of the hob's clock: shared by the live and the offline
+//!   replay), [`service`] (the live twin's library `run` with an injected shutdown: a twin per hob,
+//!   wall-clock ticks), [`emulator`] (the hob controller emulator, live or written to MCAP).
+//! - Sessions: [`recording`] (MCAP writer thread, Zenoh recorder, damage-tolerant reader),
+//!   [`replay`] (MCAP → Zenoh in log-time order with playback controls).
 
 // FE kernels index shape functions, nodes and local matrices in lockstep; index loops say that best.
 #![allow(clippy::needless_range_loop)]
