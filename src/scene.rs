@@ -82,7 +82,7 @@ fn yes() -> bool {
 }
 
 fn mechanics_tolerance() -> f64 {
-    1e-8
+    1e-6
 }
 
 fn mechanics_interval() -> f64 {
