@@ -2069,8 +2069,12 @@ fn assemble_water(
         for r in &m.cell_rows[k] {
             work.moment[r.row] += r.weight * energy.0;
             work.flux[r.row] += r.weight * energy.3;
-            work.values[r.at_t] += r.weight * energy.1;
-            work.values[r.at_c] += r.weight * energy.2;
+        }
+        if work.need_jacobian {
+            for r in &m.cell_rows[k] {
+                work.values[r.at_t] += r.weight * energy.1;
+                work.values[r.at_c] += r.weight * energy.2;
+            }
         }
     }
     for (l, ((link, positions), rows)) in m.grid.links.iter().zip(&m.link_positions).zip(&m.link_rows).enumerate() {
@@ -2097,15 +2101,20 @@ fn assemble_water(
         work.flux[db] -= q;
         // Local order [T_a, T_b, c_a, c_b]; dq is by (c_a, c_b, T_a, T_b).
         let dq_local = [dq[2], dq[3], dq[0], dq[1]];
+        // The enthalpy h_w q leaves cell a and enters cell b.
+        for r in rows {
+            work.flux[r.row] += (r.weight_a - r.weight_b) * hw * q;
+        }
+        if !work.need_jacobian {
+            continue;
+        }
         for (col, &d) in dq_local.iter().enumerate() {
             work.values[positions[2][col]] += theta * d;
             work.values[positions[3][col]] -= theta * d;
         }
-        // The enthalpy h_w q leaves cell a and enters cell b.
         let de: [f64; 4] = std::array::from_fn(|col| hw * dq_local[col] + if col < 2 { 0.5 * cw * q } else { 0.0 });
         for r in rows {
             let w = r.weight_a - r.weight_b;
-            work.flux[r.row] += w * hw * q;
             for col in 0..4 {
                 work.values[r.at[col]] += theta * w * de[col];
             }
