@@ -119,6 +119,32 @@ pub fn q9_point(coords: &[[f64; 2]; 9], xi: f64, eta: f64) -> Result<Q9Point, De
     })
 }
 
+/// A Q9 element's geometry at its 3×3 Gauss points: shape values, gradients and the axisymmetric
+/// measure. Computed once per shape (the reference shape once per model, the deformed one once
+/// per mechanics update), not at every assembly.
+#[derive(Debug, Clone, Copy)]
+pub struct ElementGeometry {
+    pub points: [Q9Point; 9],
+    /// 2π r |J| w at each point (m³).
+    pub measure: [f64; 9],
+}
+
+impl ElementGeometry {
+    pub fn new(coords: &[[f64; 2]; 9]) -> Result<ElementGeometry, DegenerateElement> {
+        let mut points = [None; 9];
+        let mut measure = [0.0; 9];
+        for (k, (xi, eta, w)) in crate::quadrature::tensor_points(crate::quadrature::GAUSS_3).enumerate() {
+            let p = q9_point(coords, xi, eta)?;
+            measure[k] = axisymmetric_measure(p.r, p.det_jacobian, w);
+            points[k] = Some(p);
+        }
+        Ok(ElementGeometry {
+            points: points.map(|p| p.expect("nine Gauss points")),
+            measure,
+        })
+    }
+}
+
 /// The axisymmetric volume (or area) measure `2π r |J| w` (m³ for volumes, m² for faces).
 ///
 /// Every integral of the weak form is weighted by this factor; it is the only place 2πr appears.

@@ -8,7 +8,8 @@
 
 use nalgebra::{SMatrix, SVector};
 
-use crate::element::{axisymmetric_measure, q9_point, DegenerateElement, Q9Point};
+pub use crate::element::ElementGeometry;
+use crate::element::{axisymmetric_measure, q9_point, DegenerateElement};
 use crate::material::{water_enthalpy, Material};
 use crate::quadrature::{tensor_points, GAUSS_3};
 
@@ -85,32 +86,6 @@ pub fn element_heat(
         out,
     );
     Ok(())
-}
-
-/// A Q9 element's geometry at its 3×3 Gauss points: shape values, gradients and the axisymmetric
-/// measure. Computed once per shape (the reference shape once per model, the deformed one once
-/// per mechanics update), not at every assembly.
-#[derive(Debug, Clone, Copy)]
-pub struct ElementGeometry {
-    pub points: [Q9Point; 9],
-    /// 2π r |J| w at each point (m³).
-    pub measure: [f64; 9],
-}
-
-impl ElementGeometry {
-    pub fn new(coords: &[[f64; 2]; 9]) -> Result<ElementGeometry, DegenerateElement> {
-        let mut points = [None; 9];
-        let mut measure = [0.0; 9];
-        for (k, (xi, eta, w)) in tensor_points(GAUSS_3).enumerate() {
-            let p = q9_point(coords, xi, eta)?;
-            measure[k] = axisymmetric_measure(p.r, p.det_jacobian, w);
-            points[k] = Some(p);
-        }
-        Ok(ElementGeometry {
-            points: points.map(|p| p.expect("nine Gauss points")),
-            measure,
-        })
-    }
 }
 
 /// [`element_heat`] on precomputed geometries: `storage` of the reference element, `conduction`

@@ -13,7 +13,7 @@
 use std::sync::Arc;
 
 use crate::assembly::SparsityPattern;
-use crate::element::{axisymmetric_measure, edge_point, lagrange3_derivative, q9_point, Q9Point};
+use crate::element::{axisymmetric_measure, edge_point, lagrange3_derivative, q9_point, ElementGeometry};
 use crate::hyperelastic::NeoHookean;
 use crate::mesh::{Body, FaceKind, Mesh};
 use crate::quadrature::{tensor_points, GAUSS_3};
@@ -120,6 +120,8 @@ pub struct Shape {
 pub struct SolidModel {
     /// Product elements: global element index and node coordinates.
     elements: Vec<(usize, [[f64; 2]; 9])>,
+    /// Their reference geometry at the Gauss points (total Lagrangian: it never changes).
+    geometry: Vec<ElementGeometry>,
     /// Global index of the first product element (they are contiguous).
     first_element: usize,
     /// Global node numbers of each product element.
@@ -275,7 +277,19 @@ impl SolidModel {
         let side_nodes = (first..first + count)
             .filter(|&n| (mesh.nodes[n][0] - radius_m).abs() <= tol)
             .collect();
+        let geometry = elements
+            .iter()
+            .map(|(e, coords)| {
+                ElementGeometry::new(coords).map_err(|d| {
+                    MechanicsError::Solver(format!(
+                        "product element {e} is degenerate (det J = {:e})",
+                        d.det_jacobian
+                    ))
+                })
+            })
+            .collect::<Result<Vec<_>, _>>()?;
         Ok(Arc::new(SolidModel {
+            geometry,
             first_element: elements.first().map_or(0, |e| e.0),
             elements,
             element_nodes,
@@ -353,8 +367,8 @@ impl SolidModel {
         if let Some(t) = tan.as_deref_mut() {
             *t = [[0.0; 18]; 18];
         }
-        for (xi, eta, w) in tensor_points(GAUSS_3) {
-            let p: Q9Point = q9_point(coords, xi, eta).expect("reference elements are valid");
+        let geometry = &self.geometry[k];
+        for (p, &dv) in geometry.points.iter().zip(&geometry.measure) {
             let mut f = [1.0, 0.0, 0.0, 1.0, 1.0];
             let (mut th, mut t) = (0.0, 0.0);
             for a in 0..9 {
@@ -381,7 +395,6 @@ impl SolidModel {
                 });
             };
             min_det = min_det.min(st.det_f);
-            let dv = axisymmetric_measure(p.r, p.det_jacobian, w);
             // B[i]: ∂F/∂u_i in the five axisymmetric components.
             let b: [[f64; 5]; 18] = std::array::from_fn(|i| {
                 let a = i / 2;
