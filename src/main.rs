@@ -1183,6 +1183,11 @@ async fn run_record(args: RecordArgs) -> Result<()> {
 }
 
 async fn run_replay(args: ReplayArgs) -> Result<()> {
+    anyhow::ensure!(
+        args.rate.is_finite() && args.rate > 0.0,
+        "--rate must be a positive number (got {})",
+        args.rate
+    );
     let recording = hobtwin::recording::read_recording(&args.file)?;
     eprintln!("{}: {}", args.file.display(), recording.report.summary());
     let control_key = format!("{}{}", args.zenoh.prefix, args.control_key);
@@ -1247,7 +1252,11 @@ fn run_simulate_replay(args: OfflineReplayArgs, csv: Option<PathBuf>) -> Result<
     let hob = match (&args.hob, hobs.len()) {
         (Some(h), _) => h.clone(),
         (None, 1) => hobs.iter().next().expect("one").clone(),
-        (None, 0) => anyhow::bail!("{}: no hob inputs (hob/{{id}}/…) in the file", path.display()),
+        (None, 0) => anyhow::bail!(
+            "{}: no hob inputs (hob/{{id}}/…) in the file (read: {})",
+            path.display(),
+            recording.report.summary()
+        ),
         (None, _) => anyhow::bail!(
             "{}: several hobs ({}); choose one with --hob",
             path.display(),

@@ -55,12 +55,10 @@ pub const RAW_ENCODING: &str = "application/octet-stream";
 /// Errors of the MCAP files.
 #[derive(Debug, thiserror::Error)]
 pub enum RecordingError {
-    #[error("{path}: {source}")]
-    Io {
-        path: PathBuf,
-        #[source]
-        source: std::io::Error,
-    },
+    // The cause is in the message; not also a source (a field named `source` is one), which would
+    // print it twice.
+    #[error("{path}: {cause}")]
+    Io { path: PathBuf, cause: std::io::Error },
     #[error("{path}: not an MCAP file ({reason})")]
     NotMcap { path: PathBuf, reason: String },
     #[error("{path}: MCAP writer: {source}")]
@@ -218,9 +216,9 @@ pub struct McapWriter {
 impl McapWriter {
     /// Creates `path` (replacing it) and starts the writer thread.
     pub fn create(path: &Path, options: WriterOptions) -> Result<McapWriter, RecordingError> {
-        let io = |source| RecordingError::Io {
+        let io = |cause| RecordingError::Io {
             path: path.to_path_buf(),
-            source,
+            cause,
         };
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir).map_err(io)?;
@@ -330,9 +328,9 @@ fn write_loop(
         .map_err(wrap)?;
     writer.finish().map_err(wrap)?;
     let mut inner = writer.into_inner();
-    inner.flush().map_err(|source| RecordingError::Io {
+    inner.flush().map_err(|cause| RecordingError::Io {
         path: path.to_path_buf(),
-        source,
+        cause,
     })?;
     report.channels = channels.by_topic.len();
     report.bytes = std::fs::metadata(path).map_or(0, |m| m.len());
@@ -516,9 +514,9 @@ impl Recording {
 
 /// Reads `path`; a damaged file gives what it still holds, with the damage in the report.
 pub fn read_recording(path: &Path) -> Result<Recording, RecordingError> {
-    let bytes = std::fs::read(path).map_err(|source| RecordingError::Io {
+    let bytes = std::fs::read(path).map_err(|cause| RecordingError::Io {
         path: path.to_path_buf(),
-        source,
+        cause,
     })?;
     parse_recording(&bytes).map_err(|reason| RecordingError::NotMcap {
         path: path.to_path_buf(),
