@@ -254,8 +254,10 @@ pub fn write_session(
     let writer = McapWriter::create(
         path,
         WriterOptions {
-            // Written at once: chunks close by size, never by the machine's speed.
+            // Written at once: chunks close by size, never by the machine's speed; small enough that
+            // a cut file keeps most of the session.
             flush_interval: Duration::from_secs(24 * 3600),
+            chunk_size_bytes: 64 * 1024,
             metadata,
             ..WriterOptions::default()
         },
