@@ -24,6 +24,7 @@
 //!   driven by its input stream on a grid of the hob's clock: shared by the live and the offline
 //!   replay), [`service`] (the live twin's library `run` with an injected shutdown: a twin per hob,
 //!   wall-clock ticks), [`emulator`] (the hob controller emulator, live or written to MCAP).
+//! - Doneness: [`lethality`] (the D/z thermal death of a pathogen along a temperature history).
 //! - Sessions: [`recording`] (MCAP writer thread, Zenoh recorder, damage-tolerant reader),
 //!   [`replay`] (MCAP → Zenoh in log-time order with playback controls).
 
@@ -45,6 +46,7 @@ pub mod evaporation;
 pub mod heat;
 pub mod hob;
 pub mod hyperelastic;
+pub mod lethality;
 pub mod material;
 pub mod mechanics;
 pub mod mesh;
