@@ -24,7 +24,8 @@
 //!   driven by its input stream on a grid of the hob's clock: shared by the live and the offline
 //!   replay), [`service`] (the live twin's library `run` with an injected shutdown: a twin per hob,
 //!   wall-clock ticks), [`emulator`] (the hob controller emulator, live or written to MCAP).
-//! - Doneness: [`lethality`] (the D/z thermal death of a pathogen along a temperature history).
+//! - Doneness: [`lethality`] (the D/z thermal death of a pathogen along a temperature history),
+//!   [`doneness`] (cold spot, percent to target, the least-treated point's log reduction).
 //! - Sessions: [`recording`] (MCAP writer thread, Zenoh recorder, damage-tolerant reader),
 //!   [`replay`] (MCAP → Zenoh in log-time order with playback controls).
 
@@ -38,6 +39,7 @@ pub mod boundary;
 pub mod calibrate;
 pub mod contact;
 pub mod convection;
+pub mod doneness;
 pub mod driver;
 pub mod element;
 pub mod emulator;

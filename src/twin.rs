@@ -1642,6 +1642,19 @@ impl Twin {
             .collect()
     }
 
+    /// The product's temperatures (°C) and current positions (m), node by node: what doneness
+    /// needs (the coldest point moves as the product shrinks or is turned over).
+    pub fn product_temperatures(&self) -> impl Iterator<Item = (f64, [f64; 2])> + '_ {
+        let mesh = &self.model.mesh;
+        mesh.product_nodes.clone().map(move |node| {
+            let [r, z] = mesh.nodes[node];
+            (
+                self.state.unknowns[node] - ZERO_CELSIUS_K,
+                [r + self.displacement(node, 0), z + self.displacement(node, 1)],
+            )
+        })
+    }
+
     fn displacement(&self, node: usize, direction: usize) -> f64 {
         let first = self.model.mesh.product_nodes.start;
         if self.state.displacement_m.is_empty() || node < first {
