@@ -93,3 +93,86 @@ impl DonenessTracker {
         })
     }
 }
+
+/// A look-ahead of the model: when the core (and the cold spot) will reach the target if the pan
+/// stays where it is now.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Forecast {
+    /// Time since placement at which the forecast was made (s).
+    pub made_at_s: f64,
+    /// Time since placement at which the core reaches the target (s); `None`: not within the
+    /// horizon at the present plan.
+    pub core_at_s: Option<f64>,
+    /// The same for the cold spot.
+    pub cold_spot_at_s: Option<f64>,
+    /// How far ahead it looked (s).
+    pub horizon_s: f64,
+}
+
+/// How a forecast looks ahead.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ForecastSettings {
+    pub target_c: f64,
+    /// Look this far ahead (s); default 30 min.
+    pub horizon_s: f64,
+    /// Steps of the look-ahead (s): crossings are interpolated linearly within one.
+    pub step_s: f64,
+}
+
+impl Default for ForecastSettings {
+    fn default() -> Self {
+        ForecastSettings {
+            target_c: GROUND_BEEF_TARGET_C,
+            horizon_s: 1800.0,
+            step_s: 5.0,
+        }
+    }
+}
+
+/// Forks `twin` and runs the fork ahead with `inputs` held (for a measured-pan twin, the pan
+/// temperature it has now), until both the core and the cold spot reach the target or the horizon
+/// ends. The twin itself is untouched.
+pub fn forecast(
+    twin: &Twin,
+    inputs: &crate::twin::Inputs,
+    settings: ForecastSettings,
+) -> Result<Forecast, crate::twin::TwinError> {
+    let mut fork = twin.fork();
+    let start = fork.outputs();
+    let cold = |t: &Twin| t.product_temperatures().map(|(c, _)| c).fold(f64::INFINITY, f64::min);
+    let target = settings.target_c;
+    let crossing = |t0: f64, v0: f64, t1: f64, v1: f64| {
+        if v1 > v0 {
+            t0 + (t1 - t0) * ((target - v0) / (v1 - v0)).clamp(0.0, 1.0)
+        } else {
+            t1
+        }
+    };
+    let (mut core_at, mut cold_at) = (None, None);
+    if start.core_c >= target {
+        core_at = Some(start.time_s);
+    }
+    let mut last = (start.time_s, start.core_c, cold(&fork));
+    if last.2 >= target {
+        cold_at = Some(start.time_s);
+    }
+    let end = start.time_s + settings.horizon_s;
+    while (core_at.is_none() || cold_at.is_none()) && last.0 < end - 1e-9 {
+        let dt = settings.step_s.min(end - last.0);
+        let o = fork.step(dt, inputs)?;
+        let now = (o.time_s, o.core_c, cold(&fork));
+        if core_at.is_none() && now.1 >= target {
+            core_at = Some(crossing(last.0, last.1, now.0, now.1));
+        }
+        if cold_at.is_none() && now.2 >= target {
+            cold_at = Some(crossing(last.0, last.2, now.0, now.2));
+        }
+        last = now;
+    }
+    Ok(Forecast {
+        made_at_s: start.time_s,
+        core_at_s: core_at,
+        cold_spot_at_s: cold_at,
+        horizon_s: settings.horizon_s,
+    })
+}

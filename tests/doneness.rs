@@ -83,3 +83,89 @@ fn the_cold_spot_of_a_single_sided_cook_is_above_the_core() {
     assert!(now.log_reduction <= core.log_reduction);
     assert!(now.percent_to_target > 0.0 && now.percent_to_target < 100.0);
 }
+
+/// The emulated cook (hob, pan and product simulated) run past 660 s, and its pan sensor every
+/// second: what the emulator would publish, without its noise.
+fn emulated_pan(scene: &hobtwin::Scene, seconds: usize) -> Vec<f64> {
+    let mut hob = Twin::new(scene.clone()).unwrap();
+    hob.preheat_and_place().unwrap();
+    let mut pan = vec![hob.outputs().pan_sensor_c];
+    for _ in 0..seconds {
+        pan.push(hob.step(1.0, &Inputs::default()).unwrap().pan_sensor_c);
+    }
+    pan
+}
+
+/// Goal: at F2 and F5, the forecast made at 120 s of when the core reaches 71.1 °C — a look-ahead
+/// of the model with the pan held at its present temperature, not knowing the hob's future — is
+/// within ±5 % of when the measured-pan twin then sees it happen.
+#[test]
+fn the_forecast_at_120_s_of_the_core_reaching_the_target_is_within_5_percent() {
+    for (name, seconds) in [("burger-f2.toml", 1800), ("burger-f5.toml", 1200)] {
+        let mut scene = common::shipped(name);
+        scene.duration_s = seconds as f64;
+        let pan = emulated_pan(&scene, seconds);
+        let mut twin = Twin::new(hobtwin::driver::measured_pan_scene(&scene, pan[0])).unwrap();
+        twin.place_product().unwrap();
+        let inputs = |c: f64| Inputs {
+            pan_temperature_k: Some(c + hobtwin::material::ZERO_CELSIUS_K),
+            ..Inputs::default()
+        };
+        let mut forecast = None;
+        let mut seen = None;
+        let mut last = (0.0, twin.outputs().core_c);
+        for (k, &p) in pan.iter().enumerate().skip(1) {
+            let o = twin.step(1.0, &inputs(p)).unwrap();
+            if k == 120 {
+                let f = hobtwin::doneness::forecast(&twin, &inputs(p), Default::default()).unwrap();
+                forecast = Some(f);
+            }
+            if seen.is_none() && o.core_c >= GROUND_BEEF_TARGET_C {
+                let (t0, c0) = last;
+                seen = Some(t0 + (o.time_s - t0) * (GROUND_BEEF_TARGET_C - c0) / (o.core_c - c0));
+                break;
+            }
+            last = (o.time_s, o.core_c);
+        }
+        let forecast = forecast.unwrap();
+        let seen = seen.unwrap_or_else(|| panic!("{name}: the core never reached 71.1 °C in {seconds} s"));
+        let predicted = forecast.core_at_s.expect("reachable");
+        let error = (predicted - seen) / seen;
+        println!(
+            "{name}: forecast at {:.0} s: core at 71.1 °C at {predicted:.1} s; seen at {seen:.1} s ({:+.2} %); cold spot {:?}",
+            forecast.made_at_s,
+            100.0 * error,
+            forecast.cold_spot_at_s
+        );
+        assert!(error.abs() <= 0.05, "{name}: {:+.2} %", 100.0 * error);
+    }
+}
+
+/// Goal: single-sided, the cold spot on top does not reach the target within the horizon: the
+/// forecast says so (no time) instead of inventing one.
+#[test]
+fn an_unreachable_target_is_reported_as_such() {
+    let scene = common::shipped("burger-f2.toml");
+    let mut twin = Twin::new(hobtwin::driver::measured_pan_scene(&scene, 137.0)).unwrap();
+    twin.place_product().unwrap();
+    let inputs = Inputs {
+        pan_temperature_k: Some(137.0 + hobtwin::material::ZERO_CELSIUS_K),
+        ..Inputs::default()
+    };
+    twin.step(60.0, &inputs).unwrap();
+    let f = hobtwin::doneness::forecast(
+        &twin,
+        &inputs,
+        hobtwin::doneness::ForecastSettings {
+            horizon_s: 900.0,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    println!("{f:?}");
+    assert_eq!(f.cold_spot_at_s, None, "not reachable without flipping");
+    assert!(
+        (twin.outputs().time_s - 60.0).abs() < 1e-9,
+        "the forecast forks: the twin is untouched"
+    );
+}
