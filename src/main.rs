@@ -45,6 +45,22 @@ enum Command {
     /// Recorder benchmark: messages per second published to a recorder in this process, and how
     /// many it received and wrote (count in = count written).
     BenchRecord(BenchRecordArgs),
+    /// Forecast benchmark: the wall time of one doneness forecast (a forked look-ahead of a
+    /// measured-pan twin) and its share of one core at one forecast per 5 s.
+    BenchForecast {
+        /// The product scene.
+        #[arg(long, default_value = "twin-config/burger-f2.toml")]
+        scene: PathBuf,
+        /// Time since placement at which the forecasts are made (s).
+        #[arg(long, default_value_t = 120.0)]
+        at: f64,
+        /// Pan temperature the twin is driven with and the forecast holds (°C).
+        #[arg(long, default_value_t = 137.0)]
+        pan: f64,
+        /// Timed forecasts (the median is reported).
+        #[arg(long, default_value_t = 7)]
+        repeats: usize,
+    },
     /// A Zenoh router in this process (for a fleet without zenohd), until Ctrl-C or SIGTERM.
     Router {
         /// Endpoint to listen on.
@@ -396,6 +412,12 @@ fn main() -> Result<()> {
         Command::Replay(args) => runtime()?.block_on(run_replay(args)),
         Command::BenchLive(args) => runtime()?.block_on(run_bench_live(args)),
         Command::Calibrate(args) => run_calibrate(args),
+        Command::BenchForecast {
+            scene,
+            at,
+            pan,
+            repeats,
+        } => run_bench_forecast(scene, at, pan, repeats),
         Command::Simulate {
             scene,
             replay,
@@ -1462,4 +1484,45 @@ async fn run_bench_record(args: BenchRecordArgs) -> Result<()> {
         std::fs::write(path, &table).with_context(|| format!("writing {}", path.display()))?;
     }
     emit(&table)
+}
+
+fn run_bench_forecast(scene_path: PathBuf, at: f64, pan: f64, repeats: usize) -> Result<()> {
+    anyhow::ensure!(at.is_finite() && at > 0.0, "--at must be a positive time (got {at})");
+    anyhow::ensure!(repeats > 0, "--repeats must be at least 1");
+    let scene = Scene::load(&scene_path)?;
+    let mut twin = hobtwin::Twin::new(hobtwin::driver::measured_pan_scene(&scene, pan))?;
+    twin.place_product()?;
+    let inputs = hobtwin::Inputs {
+        pan_temperature_k: Some(pan + hobtwin::material::ZERO_CELSIUS_K),
+        ..Default::default()
+    };
+    // Placed and cooked to `at` in the live twin's one-second steps.
+    while twin.outputs().time_s < at - 1e-9 {
+        twin.step(1.0f64.min(at - twin.outputs().time_s), &inputs)?;
+    }
+    let settings = hobtwin::doneness::ForecastSettings::default();
+    let mut walls = Vec::new();
+    let mut last = None;
+    for _ in 0..repeats {
+        let started = std::time::Instant::now();
+        last = Some(hobtwin::doneness::forecast(&twin, &inputs, settings)?);
+        walls.push(started.elapsed().as_secs_f64());
+    }
+    walls.sort_by(f64::total_cmp);
+    let median = walls[walls.len() / 2];
+    let f = last.expect("at least one forecast");
+    let show = |t: Option<f64>| t.map_or("not reachable within the horizon".to_string(), |t| format!("{t:.1} s"));
+    emit(&format!(
+        "forecast of {} at t = {at} s with the pan at {pan} °C (horizon {} s): core reaches {} °C at {}, cold spot at {}\n  \
+         wall per forecast: median {:.3} s of {repeats} (min {:.3}, max {:.3}); at one forecast per 5 s: {:.1} % of one core per hob\n",
+        scene.name,
+        settings.horizon_s,
+        settings.target_c,
+        show(f.core_at_s),
+        show(f.cold_spot_at_s),
+        median,
+        walls[0],
+        walls[walls.len() - 1],
+        100.0 * median / 5.0
+    ))
 }
