@@ -1460,26 +1460,14 @@ impl Twin {
                 *u += ratio * (*u - prev);
             }
         }
-        let mut solved = sp.model.solve_continued(
-            &sp.law,
-            &s.solid_growth,
-            &growth,
-            &temperature_k,
-            &mut s.displacement_m,
-            work,
-            sp.settings,
-        );
+        let solve = |u: &mut [f64], work: &mut SolidWork| {
+            sp.model
+                .solve_continued(&sp.law, &s.solid_growth, &growth, &temperature_k, u, work, sp.settings)
+        };
+        let mut solved = solve(&mut s.displacement_m, work);
         if solved.is_err() && extrapolated {
             s.displacement_m.copy_from_slice(&equilibrium);
-            solved = sp.model.solve_continued(
-                &sp.law,
-                &s.solid_growth,
-                &growth,
-                &temperature_k,
-                &mut s.displacement_m,
-                work,
-                sp.settings,
-            );
+            solved = solve(&mut s.displacement_m, work);
         }
         let (_, report) = solved.map_err(|source| TwinError::Mechanics {
             clock_s: s.clock_s,

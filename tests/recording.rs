@@ -4,20 +4,12 @@
 mod common;
 
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::time::Duration;
 
 use hobtwin::recording::{self, McapWriter, RecordedMessage, WriterOptions};
 
-fn sample(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("replay").join(name)
-}
-
-fn temp_path(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("hobtwin-test-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir.join(name)
-}
+use common::{sample_session as sample, temp_path};
 
 /// A file of `n` messages on three hob channels in chunks of about 2 kB, and the messages.
 fn chunked_file(name: &str, n: usize) -> (Vec<u8>, Vec<RecordedMessage>) {

@@ -4,7 +4,6 @@
 mod common;
 
 use std::collections::{BTreeMap, HashMap};
-use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Duration;
 
@@ -13,15 +12,7 @@ use hobtwin::recording::{self, RecordConfig, WriterOptions};
 use hobtwin::replay::{self, ReplayConfig};
 use hobtwin::service::{InputChoice, ServeConfig};
 
-fn sample(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("replay").join(name)
-}
-
-fn temp_path(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("hobtwin-replay-test-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir.join(name)
-}
+use common::{sample_session as sample, temp_path};
 
 fn serve_config(prefix: &str, speed: f64) -> ServeConfig {
     ServeConfig {

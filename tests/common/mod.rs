@@ -102,3 +102,17 @@ pub async fn collect(session: &zenoh::Session, key: String) -> Arc<Mutex<Vec<(St
         .unwrap();
     seen
 }
+
+/// A sample session shipped in replay/.
+pub fn sample_session(name: &str) -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("replay")
+        .join(name)
+}
+
+/// A path in this test process's own temporary directory.
+pub fn temp_path(name: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("hobtwin-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("a temporary directory");
+    dir.join(name)
+}
