@@ -469,22 +469,15 @@ impl HobDriver {
                     Err(e) => self.failed = Some(e.to_string()),
                 }
             }
-            EventKind::Removed => {
-                // As a new driver: the live service drops the hob's driver after a removal.
+            // Both start over as a new driver (the live service drops the hob's driver after a
+            // removal); a reset also restarted the source clocks in the inbox.
+            EventKind::Removed | EventKind::Reset => {
                 self.twin = None;
                 self.failed = None;
                 self.step_error = None;
                 self.pan = None;
                 self.power = None;
-                self.removed = true;
-            }
-            EventKind::Reset => {
-                self.twin = None;
-                self.failed = None;
-                self.step_error = None;
-                self.removed = false;
-                self.pan = None;
-                self.power = None;
+                self.removed = event.event == EventKind::Removed;
             }
             EventKind::Flipped => {
                 // The model heats from one side only (the paper's cooks are single-sided).

@@ -691,6 +691,14 @@ async fn shutdown_signal() {
     }
 }
 
+/// Closes a session before the runtime stops (ECOSYSTEM.md), saying so if it fails.
+async fn close_session(session: &zenoh::Session) -> Result<()> {
+    session
+        .close()
+        .await
+        .map_err(|e| anyhow::anyhow!("closing the zenoh session: {e}"))
+}
+
 async fn open_session(z: &ZenohArgs) -> Result<zenoh::Session> {
     let config = hobtwin::service::session_config_with_mode(
         z.mode.as_deref(),
@@ -789,10 +797,7 @@ async fn run_serve(args: ServeArgs) -> Result<()> {
             args.record.as_ref().map_or(String::new(), |p| p.display().to_string())
         );
     }
-    session
-        .close()
-        .await
-        .map_err(|e| anyhow::anyhow!("closing the zenoh session: {e}"))?;
+    close_session(&session).await?;
     let report = report?;
     eprintln!(
         "stopped: {} steps, {} overruns, {} hobs, {} rejected inputs",
@@ -863,10 +868,7 @@ async fn run_emulate(args: EmulateArgs) -> Result<()> {
     let session = open_session(&args.zenoh).await?;
     eprintln!("emulating hob '{}' at {} ({}×)", args.hob, args.level, args.speed);
     let report = hobtwin::emulator::run(&session, config, shutdown_signal()).await;
-    session
-        .close()
-        .await
-        .map_err(|e| anyhow::anyhow!("closing the zenoh session: {e}"))?;
+    close_session(&session).await?;
     let report = report?;
     eprintln!("done: {} samples published", report.samples.len());
     Ok(())
@@ -979,10 +981,7 @@ async fn run_demo(args: DemoArgs) -> Result<()> {
         report.overruns
     );
     emulator?;
-    session
-        .close()
-        .await
-        .map_err(|e| anyhow::anyhow!("closing the zenoh session: {e}"))?;
+    close_session(&session).await?;
     Ok(())
 }
 
@@ -1186,10 +1185,7 @@ async fn run_record(args: RecordArgs) -> Result<()> {
         }
     };
     let report = hobtwin::recording::record(&session, config, stop).await;
-    session
-        .close()
-        .await
-        .map_err(|e| anyhow::anyhow!("closing the zenoh session: {e}"))?;
+    close_session(&session).await?;
     let report = report?;
     let w = &report.written;
     eprintln!(
@@ -1245,10 +1241,7 @@ async fn run_replay(args: ReplayArgs) -> Result<()> {
         if args.looped { ", looping" } else { "" }
     );
     let report = hobtwin::replay::replay(&session, &recording, config, shutdown_signal()).await;
-    session
-        .close()
-        .await
-        .map_err(|e| anyhow::anyhow!("closing the zenoh session: {e}"))?;
+    close_session(&session).await?;
     let report = report?;
     eprintln!(
         "replayed {} messages in {} pass(es), {} reset event(s){}",
@@ -1478,8 +1471,8 @@ async fn run_bench_record(args: BenchRecordArgs) -> Result<()> {
         let _ = std::fs::remove_file(&out);
     }
     let _ = std::fs::remove_dir(&dir);
-    publisher_session.close().await.map_err(|e| anyhow::anyhow!("{e}"))?;
-    recorder_session.close().await.map_err(|e| anyhow::anyhow!("{e}"))?;
+    close_session(&publisher_session).await?;
+    close_session(&recorder_session).await?;
     if let Some(path) = &args.markdown {
         std::fs::write(path, &table).with_context(|| format!("writing {}", path.display()))?;
     }

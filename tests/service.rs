@@ -125,7 +125,7 @@ async fn twin_follows_the_emulator_and_matches_an_offline_run() {
 }
 
 /// Goal: a bad payload of each kind is refused with its reason on the status topic, and the twin
-/// keeps running on the last good value.
+/// goes on with the next good sample.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn bad_inputs_are_reported_and_survived() {
     let (a, b) = session_pair().await;
