@@ -1,53 +1,217 @@
-//! Doneness from the whole temperature field (issue #7, first pieces): the product's coldest point
-//! now, the percent of the way to the target temperature, and the food-safety log reduction of the
-//! least-treated point — each product node integrates its own lethality ([`crate::lethality`]) and
-//! the smallest is reported, so the answer does not depend on where the cold spot happens to be.
+//! Doneness from the whole temperature field, with no probe in the food (issue #7): the cold spot
+//! and percent to the target, the food-safety log reduction of the least-treated point, the
+//! browning and juiciness of the cook, a state, and a forecast — a forked look-ahead of the model
+//! at the present plan, with a range from the known uncertainties and the carry-over of a rest.
+//!
+//! The cold spot is looked for on the product's centre line (r = 0), at least `cold_spot_skin_m`
+//! inside its top and bottom faces, where the standards measure doneness (the centre of the
+//! thickest part); it moves along the line as the product is heated from one side, shrinks or is
+//! turned over. The evaporating skin and rim are held near the wet-bulb temperature and are
+//! reported apart (`surface_min_c`): docs/model.md, "cold spot".
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::lethality::{LethalityLedger, ThermalDeath};
-use crate::twin::Twin;
+use crate::twin::{CentreLine, Inputs, Twin, TwinError};
 
 /// USDA FSIS safe minimum internal temperature for ground beef (°C): 160 °F.
 pub const GROUND_BEEF_TARGET_C: f64 = 71.1;
+
+/// Points of the centre line the cold spot is looked for on.
+const CENTRE_LINE_POINTS: usize = 41;
+
+/// A forecast's rest checks: the look-ahead keeps a copy of itself this often (s), and the
+/// earliest removal whose rest reaches the target is found among them by bisection.
+const REST_CHECK_INTERVAL_S: f64 = 30.0;
+
+/// What doneness means for a scene's product (`[doneness]`; every field has a default).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DonenessConfig {
+    /// Target temperature of the cold spot (°C); USDA 71.1 °C for ground beef.
+    pub target_c: f64,
+    /// The pathogen's D/z model; E. coli O157:H7 in ground beef by default.
+    pub pathogen: ThermalDeath,
+    /// log₁₀ reduction that makes the product safe (–): 5 for cooked patties; 6.5 for the
+    /// Salmonella lethality of cooked beef (USDA FSIS Appendix A).
+    pub lethality_target_log: f64,
+    /// The cold spot is looked for at least this far inside the top and bottom faces (m).
+    pub cold_spot_skin_m: f64,
+    /// How far a forecast looks ahead (s); 30 min.
+    pub horizon_s: f64,
+    /// A forecast is made this often (s of the hob's time).
+    pub forecast_interval_s: f64,
+    /// Largest step of a forecast's look-ahead (s).
+    pub forecast_step_s: f64,
+    /// Relative uncertainty of the contact conductance H_c for the forecast's range (–):
+    /// calibrated 189 W/m²K against the Table 1 value 200 (docs/validation.md).
+    pub contact_conductance_uncertainty: f64,
+    /// A removed product rests this long on the plate before the twin lets it go (s).
+    pub rest_s: f64,
+    /// The contact face browns above this temperature (°C): Maillard reactions, Sect. 5.3.
+    pub browning_c: f64,
+}
+
+impl Default for DonenessConfig {
+    fn default() -> Self {
+        DonenessConfig {
+            target_c: GROUND_BEEF_TARGET_C,
+            pathogen: ThermalDeath::E_COLI_O157_GROUND_BEEF,
+            lethality_target_log: 5.0,
+            cold_spot_skin_m: 3e-3,
+            horizon_s: 1800.0,
+            forecast_interval_s: 5.0,
+            forecast_step_s: 10.0,
+            contact_conductance_uncertainty: 0.1,
+            rest_s: 300.0,
+            browning_c: 140.0,
+        }
+    }
+}
+
+impl DonenessConfig {
+    /// `(key, reason)` of each problem, keys below `doneness.`.
+    pub fn problems(&self) -> Vec<(String, String)> {
+        let mut out = Vec::new();
+        if let Err(e) = self.pathogen.validate() {
+            out.push(("pathogen".to_string(), e));
+        }
+        for (key, v) in [
+            ("target_c", self.target_c),
+            ("browning_c", self.browning_c),
+            ("lethality_target_log", self.lethality_target_log),
+        ] {
+            if !v.is_finite() {
+                out.push((key.into(), format!("must be a finite number (got {v})")));
+            }
+        }
+        for (key, v) in [
+            ("horizon_s", self.horizon_s),
+            ("forecast_interval_s", self.forecast_interval_s),
+            ("forecast_step_s", self.forecast_step_s),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                out.push((key.into(), format!("must be a positive number of seconds (got {v})")));
+            }
+        }
+        for (key, v) in [
+            ("cold_spot_skin_m", self.cold_spot_skin_m),
+            ("rest_s", self.rest_s),
+            ("contact_conductance_uncertainty", self.contact_conductance_uncertainty),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                out.push((key.into(), format!("must be ≥ 0 (got {v})")));
+            }
+        }
+        if self.contact_conductance_uncertainty >= 1.0 {
+            out.push((
+                "contact_conductance_uncertainty".into(),
+                format!("must be below 1 (got {})", self.contact_conductance_uncertainty),
+            ));
+        }
+        out
+    }
+}
+
+/// Where a cook stands.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DonenessState {
+    /// No product on the hob.
+    Idle,
+    /// Just placed: not yet stepped.
+    Placed,
+    /// Cooking; no forecast reaches the target at the present plan (yet).
+    Heating,
+    /// Cooking, and the forecast gives a time for the target.
+    Predicting,
+    /// The cold spot has reached the target temperature.
+    TargetReached,
+    /// Target reached and the lethality target met at the least-treated point.
+    Safe,
+    /// Off the pan, resting.
+    Resting,
+}
 
 /// What doneness is now.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct DonenessNow {
     /// Time since placement (s).
     pub time_s: f64,
-    /// The coldest product point: its temperature (°C) and current position (m).
+    /// The cold spot: its temperature (°C) and current position (m).
     pub cold_spot_c: f64,
     pub cold_spot_r_m: f64,
     pub cold_spot_z_m: f64,
+    /// At the core thermocouple's position (°C).
+    pub core_c: f64,
+    /// The coldest node of the whole product, skin and rim included (°C).
+    pub surface_min_c: f64,
     pub target_c: f64,
     /// How far the cold spot has come from the initial temperature to the target (%, 0–100).
     pub percent_to_target: f64,
-    /// log₁₀ reduction at the least-treated point.
+    /// log₁₀ reduction at the least-treated point of the centre line, and the target.
     pub log_reduction: f64,
+    pub lethality_target_log: f64,
     /// That point's seconds above the pathogen's lethal threshold (s).
     pub seconds_above_threshold_s: f64,
+    /// When the cold spot first reached the target, and the lethality target (s since placement).
+    pub target_reached_at_s: Option<f64>,
+    pub safe_at_s: Option<f64>,
+    /// Seconds each side spent on the pan above the browning temperature (s): the side placed
+    /// first, then the other.
+    pub browning_first_side_s: f64,
+    pub browning_second_side_s: f64,
+    /// Times turned over.
+    pub flips: usize,
+    /// Water still in the product (% of the initial water).
+    pub water_retained_pct: f64,
+    /// Energy supplied since placement (the hob's, or the measured pan's through the contact) and
+    /// absorbed by the product (J).
+    pub energy_supplied_j: f64,
+    pub energy_absorbed_j: f64,
+    pub resting: bool,
 }
 
-/// Follows one twin's cook and accumulates the lethality of every product node.
+/// Follows one twin's cook: lethality along the centre line, browning, and the latched events.
 #[derive(Debug, Clone)]
 pub struct DonenessTracker {
-    pathogen: ThermalDeath,
-    target_c: f64,
+    config: DonenessConfig,
+    line: CentreLine,
     initial_c: f64,
     ledgers: Vec<LethalityLedger>,
     last_time_s: Option<f64>,
+    last_contact_c: Option<f64>,
+    browning_s: [f64; 2],
+    target_reached_at_s: Option<f64>,
+    safe_at_s: Option<f64>,
+    initial_water_kg: f64,
 }
 
 impl DonenessTracker {
-    pub fn new(pathogen: ThermalDeath, target_c: f64, initial_c: f64) -> DonenessTracker {
+    pub fn new(config: &DonenessConfig, twin: &Twin) -> DonenessTracker {
+        let balance = twin.water_balance();
         DonenessTracker {
-            pathogen,
-            target_c,
-            initial_c,
-            ledgers: Vec::new(),
+            config: config.clone(),
+            line: twin.centre_line(config.cold_spot_skin_m, CENTRE_LINE_POINTS),
+            initial_c: twin.model().scene.product.initial_temperature_c,
+            ledgers: vec![LethalityLedger::default(); CENTRE_LINE_POINTS],
             last_time_s: None,
+            last_contact_c: None,
+            browning_s: [0.0; 2],
+            target_reached_at_s: None,
+            safe_at_s: None,
+            initial_water_kg: balance.initial_kg,
         }
+    }
+
+    pub fn config(&self) -> &DonenessConfig {
+        &self.config
+    }
+
+    /// The cold spot now: (°C, current position).
+    pub fn cold_spot(&self, twin: &Twin) -> (f64, [f64; 2]) {
+        twin.centre_line_temperatures(&self.line)
+            .fold((f64::INFINITY, [0.0, 0.0]), |a, b| if b.0 < a.0 { b } else { a })
     }
 
     /// Adds the twin's state since the last update (temperatures linear in time in between) and
@@ -59,120 +223,485 @@ impl DonenessTracker {
         }
         let dt = self.last_time_s.map_or(0.0, |t| (outputs.time_s - t).max(0.0));
         self.last_time_s = Some(outputs.time_s);
+        let pathogen = self.config.pathogen;
         let mut cold = (f64::INFINITY, [0.0, 0.0]);
-        for (k, (t_c, position)) in twin.product_temperatures().enumerate() {
-            if k == self.ledgers.len() {
-                self.ledgers.push(LethalityLedger::default());
-            }
-            self.ledgers[k].advance(&self.pathogen, t_c, dt);
+        for (ledger, (t_c, position)) in self.ledgers.iter_mut().zip(twin.centre_line_temperatures(&self.line)) {
+            ledger.advance(&pathogen, t_c, dt);
             if t_c < cold.0 {
                 cold = (t_c, position);
             }
         }
+        // Browning: the face on the pan; a flip happens at a step's end, so the whole step
+        // counts for the side that was down during it... which the flip count after it names.
+        let contact_c = twin.contact_face_c();
+        if let (Some(c0), false) = (self.last_contact_c, twin.resting()) {
+            let browning = ThermalDeath {
+                threshold_c: self.config.browning_c,
+                ..pathogen
+            };
+            self.browning_s[twin.state().flips % 2] += browning.seconds_above_threshold(c0, contact_c, dt);
+        }
+        self.last_contact_c = Some(contact_c);
         let least = self
             .ledgers
             .iter()
             .min_by(|a, b| a.log_reduction.total_cmp(&b.log_reduction))
             .copied()
             .unwrap_or_default();
-        let span = self.target_c - self.initial_c;
+        let target = self.config.target_c;
+        if self.target_reached_at_s.is_none() && cold.0 >= target {
+            self.target_reached_at_s = Some(outputs.time_s);
+        }
+        if self.safe_at_s.is_none()
+            && self.target_reached_at_s.is_some()
+            && least.log_reduction >= self.config.lethality_target_log
+        {
+            self.safe_at_s = Some(outputs.time_s);
+        }
+        let span = target - self.initial_c;
         let percent = if span > 0.0 {
             (100.0 * (cold.0 - self.initial_c) / span).clamp(0.0, 100.0)
         } else {
             100.0
         };
+        let water = twin.water_balance();
+        let (supplied, absorbed) = twin.energy_since_placement();
         Some(DonenessNow {
             time_s: outputs.time_s,
             cold_spot_c: cold.0,
             cold_spot_r_m: cold.1[0],
             cold_spot_z_m: cold.1[1],
-            target_c: self.target_c,
+            core_c: outputs.core_c,
+            surface_min_c: twin
+                .product_temperatures()
+                .map(|(c, _)| c)
+                .fold(f64::INFINITY, f64::min),
+            target_c: target,
             percent_to_target: percent,
             log_reduction: least.log_reduction,
+            lethality_target_log: self.config.lethality_target_log,
             seconds_above_threshold_s: least.seconds_above_threshold_s,
+            target_reached_at_s: self.target_reached_at_s,
+            safe_at_s: self.safe_at_s,
+            browning_first_side_s: self.browning_s[0],
+            browning_second_side_s: self.browning_s[1],
+            flips: twin.state().flips,
+            water_retained_pct: if self.initial_water_kg > 0.0 {
+                100.0 * water.remaining_kg / self.initial_water_kg
+            } else {
+                100.0
+            },
+            energy_supplied_j: supplied,
+            energy_absorbed_j: absorbed,
+            resting: twin.resting(),
         })
+    }
+
+    /// The least-treated point's log reduction so far.
+    fn least_log_reduction(&self) -> f64 {
+        self.ledgers
+            .iter()
+            .map(|l| l.log_reduction)
+            .fold(f64::INFINITY, f64::min)
     }
 }
 
-/// A look-ahead of the model: when the core (and the cold spot) will reach the target if the pan
-/// stays where it is now.
+impl DonenessState {
+    /// The state of a placed product from doneness now and the latest forecast.
+    pub fn of(now: &DonenessNow, forecast: Option<&Forecast>) -> DonenessState {
+        if now.resting {
+            DonenessState::Resting
+        } else if now.safe_at_s.is_some() {
+            DonenessState::Safe
+        } else if now.target_reached_at_s.is_some() {
+            DonenessState::TargetReached
+        } else if now.time_s <= 0.0 {
+            DonenessState::Placed
+        } else if forecast.is_some_and(|f| f.cold_spot.at_s.is_some()) {
+            DonenessState::Predicting
+        } else {
+            DonenessState::Heating
+        }
+    }
+}
+
+/// When something is forecast to happen (s since placement): the nominal look-ahead and the
+/// range over the ensemble; `None`: not within the horizon at the present plan (for `latest_s`:
+/// some member of the ensemble does not reach it within the horizon).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct Arrival {
+    pub at_s: Option<f64>,
+    pub earliest_s: Option<f64>,
+    pub latest_s: Option<f64>,
+}
+
+/// "812 s (790–845 s)", or why there is no time.
+pub fn describe_arrival(a: &Arrival) -> String {
+    match (a.at_s, a.earliest_s, a.latest_s) {
+        (None, _, _) => "not reachable at the present plan within the horizon".to_string(),
+        (Some(t), Some(lo), Some(hi)) => format!("{t:.0} s ({lo:.0}–{hi:.0} s)"),
+        (Some(t), Some(lo), None) => format!("{t:.0} s ({lo:.0} s – beyond the horizon)"),
+        (Some(t), None, _) => format!("{t:.0} s"),
+    }
+}
+
+/// Taking the product off the pan and resting it `rest_s`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct RestOutlook {
+    /// When the product comes off (s since placement).
+    pub removed_at_s: f64,
+    /// The highest cold-spot and core temperatures during the rest (°C) and when (s since placement).
+    pub cold_spot_peak_c: f64,
+    pub cold_spot_peak_at_s: f64,
+    pub core_peak_c: f64,
+    pub core_peak_at_s: f64,
+    /// When the cold spot reaches the target during the rest, if it does.
+    pub cold_spot_at_s: Option<f64>,
+}
+
+/// A look-ahead of the model at the present plan (the pan held where it is now).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Forecast {
     /// Time since placement at which the forecast was made (s).
     pub made_at_s: f64,
-    /// Time since placement at which the core reaches the target (s); `None`: not within the
-    /// horizon at the present plan.
-    pub core_at_s: Option<f64>,
-    /// The same for the cold spot.
-    pub cold_spot_at_s: Option<f64>,
     /// How far ahead it looked (s).
     pub horizon_s: f64,
+    /// The core (±1 mm of the thermocouple's position in the range) reaching the target.
+    pub core: Arrival,
+    /// The cold spot reaching the target.
+    pub cold_spot: Arrival,
+    /// The least-treated point reaching the lethality target (with the cold spot at the target).
+    pub safe: Arrival,
+    /// Off the pan now (or, resting, the rest going on).
+    pub rest_now: Option<RestOutlook>,
+    /// The earliest removal whose rest carries the cold spot to the target (s since placement).
+    pub remove_at_s: Option<f64>,
 }
 
-/// How a forecast looks ahead.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ForecastSettings {
-    pub target_c: f64,
-    /// Look this far ahead (s); default 30 min.
-    pub horizon_s: f64,
-    /// Steps of the look-ahead (s): crossings are interpolated linearly within one.
-    pub step_s: f64,
+/// The first time `value` crosses `target` upward between two samples, linearly interpolated.
+fn crossing(target: f64, t0: f64, v0: f64, t1: f64, v1: f64) -> f64 {
+    if v1 > v0 {
+        t0 + (t1 - t0) * ((target - v0) / (v1 - v0)).clamp(0.0, 1.0)
+    } else {
+        t1
+    }
 }
 
-impl Default for ForecastSettings {
-    fn default() -> Self {
-        ForecastSettings {
-            target_c: GROUND_BEEF_TARGET_C,
-            horizon_s: 1800.0,
-            step_s: 5.0,
+/// A quantity's recent rise, to stop looking for an arrival that cannot come: while a heating
+/// curve is concave, its backward secant slope bounds its future rise, so if even the line at that
+/// slope stays below the target until the horizon, so does the curve (docs/model.md).
+#[derive(Debug, Clone, Copy, Default)]
+struct Trend {
+    last: Option<(f64, f64)>,
+    /// The last three secant slopes, newest last (K/s).
+    slopes: [f64; 3],
+    count: usize,
+}
+
+impl Trend {
+    fn add(&mut self, time_s: f64, value: f64) {
+        if let Some((t0, v0)) = self.last {
+            if time_s > t0 {
+                self.slopes = [self.slopes[1], self.slopes[2], (value - v0) / (time_s - t0)];
+                self.count += 1;
+            }
+        }
+        self.last = Some((time_s, value));
+    }
+
+    fn cannot_reach(&self, target: f64, until_s: f64) -> bool {
+        let [a, b, c] = self.slopes;
+        let Some((t, v)) = self.last else {
+            return false;
+        };
+        self.count >= 3 && a >= b && b >= c && v + c.max(0.0) * (until_s - t) < target
+    }
+}
+
+/// One member's look-ahead: arrivals of the core (three probe positions), cold spot and safety.
+struct Run {
+    core: [Option<f64>; 3],
+    cold_spot: Option<f64>,
+    safe: Option<f64>,
+    /// Copies of the look-ahead every [`REST_CHECK_INTERVAL_S`] (nominal member on the pan).
+    snapshots: Vec<(crate::twin::TwinState, DonenessTracker)>,
+    /// Peaks (°C, s) of the cold spot and core (for a resting twin's own rest).
+    peaks: [(f64, f64); 2],
+    /// The displacement after each step where it changed (time s, m): the shape the other
+    /// members follow.
+    shapes: Vec<(f64, Vec<f64>)>,
+}
+
+/// Runs one member ahead to `until_s`: with `factor` × H_c; following `shapes` (another
+/// member's) instead of solving its own shrinkage when given; keeping copies of itself for the
+/// rest checks with `keep_snapshots`.
+fn look_ahead(
+    twin: &Twin,
+    tracker: &DonenessTracker,
+    inputs: &Inputs,
+    factor: f64,
+    until_s: f64,
+    keep_snapshots: bool,
+    shapes: Option<&[(f64, Vec<f64>)]>,
+) -> Result<Run, TwinError> {
+    let started = std::time::Instant::now();
+    let config = tracker.config.clone();
+    let target = config.target_c;
+    let mut fork = twin.fork();
+    fork.look_ahead(config.forecast_step_s);
+    if factor != 1.0 {
+        fork.set_contact_conductance_factor(factor);
+    }
+    if shapes.is_some() {
+        fork.hold_shape();
+    }
+    let mut next_shape = 0;
+    let mut tr = tracker.clone();
+    let probes = |t: &Twin| {
+        let [lo, hi] = t.core_band_c();
+        [lo, t.outputs().core_c, hi]
+    };
+    let start = fork.outputs().time_s;
+    let mut run = Run {
+        core: [None; 3],
+        cold_spot: None,
+        safe: None,
+        snapshots: Vec::new(),
+        peaks: [(f64::NEG_INFINITY, start); 2],
+        shapes: Vec::new(),
+    };
+    let mut last_core = probes(&fork);
+    let mut last_cold = tr.cold_spot(&fork).0;
+    for (k, c) in last_core.iter().enumerate() {
+        if *c >= target {
+            run.core[k] = Some(start);
         }
     }
+    if last_cold >= target {
+        run.cold_spot = Some(start);
+    }
+    if run.cold_spot.is_some() && tr.least_log_reduction() >= config.lethality_target_log {
+        run.safe = Some(start);
+    }
+    run.peaks = [(last_cold, start), (last_core[1], start)];
+    let mut time = start;
+    let mut next_snapshot = start;
+    let resting = twin.resting();
+    let mut trends = [Trend::default(); 4];
+    for (trend, v) in trends
+        .iter_mut()
+        .zip([last_core[0], last_core[1], last_core[2], last_cold])
+    {
+        trend.add(start, v);
+    }
+    // Each arrival is found, or shown not to come within the horizon.
+    let settled = |r: &Run, trends: &[Trend; 4]| {
+        let core = (0..3).all(|k| r.core[k].is_some() || trends[k].cannot_reach(target, until_s));
+        let cold_lost = r.cold_spot.is_none() && trends[3].cannot_reach(target, until_s);
+        core && (cold_lost || r.safe.is_some())
+    };
+    while time < until_s - 1e-9 && (resting || !settled(&run, &trends)) {
+        if keep_snapshots && time >= next_snapshot - 1e-9 {
+            run.snapshots.push((fork.state().clone(), tr.clone()));
+            next_snapshot += REST_CHECK_INTERVAL_S;
+        }
+        let dt = config.forecast_step_s.min(until_s - time);
+        let o = fork.step(dt, inputs)?;
+        match shapes {
+            Some(shapes) => {
+                let mut latest = None;
+                while next_shape < shapes.len() && shapes[next_shape].0 <= o.time_s + 1e-9 {
+                    latest = Some(&shapes[next_shape].1);
+                    next_shape += 1;
+                }
+                if let Some(u) = latest {
+                    fork.impose_displacement(u)?;
+                }
+            }
+            None => {
+                let u = &fork.state().displacement_m;
+                if !u.is_empty() && run.shapes.last().is_none_or(|(_, last)| last != u) {
+                    run.shapes.push((o.time_s, u.clone()));
+                }
+            }
+        }
+        tr.update(&fork);
+        let core = probes(&fork);
+        let cold = tr.cold_spot(&fork).0;
+        for k in 0..3 {
+            if run.core[k].is_none() && core[k] >= target {
+                run.core[k] = Some(crossing(target, time, last_core[k], o.time_s, core[k]));
+            }
+        }
+        if run.cold_spot.is_none() && cold >= target {
+            run.cold_spot = Some(crossing(target, time, last_cold, o.time_s, cold));
+        }
+        if run.safe.is_none() && run.cold_spot.is_some() && tr.least_log_reduction() >= config.lethality_target_log {
+            run.safe = Some(o.time_s);
+        }
+        for (trend, v) in trends.iter_mut().zip([core[0], core[1], core[2], cold]) {
+            trend.add(o.time_s, v);
+        }
+        if cold > run.peaks[0].0 {
+            run.peaks[0] = (cold, o.time_s);
+        }
+        if core[1] > run.peaks[1].0 {
+            run.peaks[1] = (core[1], o.time_s);
+        }
+        last_core = core;
+        last_cold = cold;
+        time = o.time_s;
+    }
+    let (st, s0) = (fork.state().stats, twin.state().stats);
+    tracing::debug!(
+        from_s = start,
+        to_s = time,
+        wall_s = started.elapsed().as_secs_f64(),
+        steps = st.steps - s0.steps,
+        newton = st.newton_iterations - s0.newton_iterations,
+        mechanics_solves = st.mechanics_solves - s0.mechanics_solves,
+        "look-ahead"
+    );
+    Ok(run)
+}
+
+/// The rest of a product taken off the pan at `twin`'s time.
+fn rest_from(twin: &Twin, tracker: &DonenessTracker, inputs: &Inputs) -> Result<RestOutlook, TwinError> {
+    let mut resting = twin.fork();
+    resting.remove_product()?;
+    let removed_at_s = resting.outputs().time_s;
+    let run = look_ahead(
+        &resting,
+        tracker,
+        inputs,
+        1.0,
+        removed_at_s + tracker.config.rest_s,
+        false,
+        // The rest holds the shape it came off the pan with: it changes little in minutes.
+        Some(&[]),
+    )?;
+    Ok(RestOutlook {
+        removed_at_s,
+        cold_spot_peak_c: run.peaks[0].0,
+        cold_spot_peak_at_s: run.peaks[0].1,
+        core_peak_c: run.peaks[1].0,
+        core_peak_at_s: run.peaks[1].1,
+        cold_spot_at_s: run.cold_spot,
+    })
 }
 
 /// Forks `twin` and runs the fork ahead with `inputs` held (for a measured-pan twin, the pan
-/// temperature it has now), until both the core and the cold spot reach the target or the horizon
-/// ends. The twin itself is untouched.
-pub fn forecast(
-    twin: &Twin,
-    inputs: &crate::twin::Inputs,
-    settings: ForecastSettings,
-) -> Result<Forecast, crate::twin::TwinError> {
-    let mut fork = twin.fork();
-    let start = fork.outputs();
-    let cold = |t: &Twin| t.product_temperatures().map(|(c, _)| c).fold(f64::INFINITY, f64::min);
-    let target = settings.target_c;
-    let crossing = |t0: f64, v0: f64, t1: f64, v1: f64| {
-        if v1 > v0 {
-            t0 + (t1 - t0) * ((target - v0) / (v1 - v0)).clamp(0.0, 1.0)
-        } else {
-            t1
+/// temperature it has now) until the core, the cold spot and the lethality target are reached or
+/// the horizon ends; the same with the contact conductance at ± its uncertainty gives the range
+/// (and the core's ±1 mm). On the pan, it also rests a copy taken off now and finds the earliest
+/// removal whose rest carries the cold spot to the target; a resting twin's forecast is its rest.
+/// The twin itself is untouched.
+pub fn forecast(twin: &Twin, tracker: &DonenessTracker, inputs: &Inputs) -> Result<Forecast, TwinError> {
+    let config = &tracker.config;
+    let made_at_s = twin.outputs().time_s;
+    let resting = twin.resting();
+    let until_s = if resting {
+        let removed = twin.state().removed_at_s.unwrap_or(twin.state().clock_s);
+        made_at_s + (config.rest_s - (twin.state().clock_s - removed)).max(0.0)
+    } else {
+        made_at_s + config.horizon_s
+    };
+    let nominal = look_ahead(twin, tracker, inputs, 1.0, until_s, !resting, None)?;
+    let u = config.contact_conductance_uncertainty;
+    // The members follow the nominal shape: the range is the heating's, at a fraction of the cost.
+    let shapes = Some(nominal.shapes.as_slice());
+    let members: Vec<Run> = if u > 0.0 && !resting {
+        vec![
+            look_ahead(twin, tracker, inputs, 1.0 - u, until_s, false, shapes)?,
+            look_ahead(twin, tracker, inputs, 1.0 + u, until_s, false, shapes)?,
+        ]
+    } else {
+        Vec::new()
+    };
+    let arrival = |nominal_at: Option<f64>, all: Vec<Option<f64>>| -> Arrival {
+        let reached: Vec<f64> = all.iter().flatten().copied().collect();
+        Arrival {
+            at_s: nominal_at,
+            earliest_s: reached.iter().copied().reduce(f64::min),
+            latest_s: if reached.len() == all.len() {
+                reached.iter().copied().reduce(f64::max)
+            } else {
+                None
+            },
         }
     };
-    let (mut core_at, mut cold_at) = (None, None);
-    if start.core_c >= target {
-        core_at = Some(start.time_s);
-    }
-    let mut last = (start.time_s, start.core_c, cold(&fork));
-    if last.2 >= target {
-        cold_at = Some(start.time_s);
-    }
-    let end = start.time_s + settings.horizon_s;
-    while (core_at.is_none() || cold_at.is_none()) && last.0 < end - 1e-9 {
-        let dt = settings.step_s.min(end - last.0);
-        let o = fork.step(dt, inputs)?;
-        let now = (o.time_s, o.core_c, cold(&fork));
-        if core_at.is_none() && now.1 >= target {
-            core_at = Some(crossing(last.0, last.1, now.0, now.1));
-        }
-        if cold_at.is_none() && now.2 >= target {
-            cold_at = Some(crossing(last.0, last.2, now.0, now.2));
-        }
-        last = now;
-    }
+    let all_runs = || std::iter::once(&nominal).chain(&members);
+    let core = arrival(nominal.core[1], all_runs().flat_map(|r| r.core).collect());
+    let cold_spot = arrival(nominal.cold_spot, all_runs().map(|r| r.cold_spot).collect());
+    let safe = arrival(nominal.safe, all_runs().map(|r| r.safe).collect());
+
+    let (rest_now, remove_at_s) = if resting {
+        let removed_at_s =
+            made_at_s - (twin.state().clock_s - twin.state().removed_at_s.unwrap_or(twin.state().clock_s));
+        let outlook = RestOutlook {
+            removed_at_s,
+            cold_spot_peak_c: nominal.peaks[0].0,
+            cold_spot_peak_at_s: nominal.peaks[0].1,
+            core_peak_c: nominal.peaks[1].0,
+            core_peak_at_s: nominal.peaks[1].1,
+            cold_spot_at_s: nominal.cold_spot,
+        };
+        (Some(outlook), None)
+    } else {
+        let now = rest_from(twin, tracker, inputs)?;
+        // Bisection on the copies: a later removal rests from a hotter product.
+        let reaches = |k: usize| -> Result<Option<f64>, TwinError> {
+            let (state, tr) = &nominal.snapshots[k];
+            let outlook = rest_from(&twin.with_state(state.clone())?, tr, inputs)?;
+            Ok(outlook.cold_spot_at_s.map(|_| outlook.removed_at_s))
+        };
+        // Removals are searched before the cold spot's arrival on the pan: a rest heats it less
+        // than the pan does, so without an arrival there is none after a rest either.
+        let before_arrival = nominal.cold_spot.map_or(0, |at| {
+            nominal
+                .snapshots
+                .iter()
+                .take_while(|(st, _)| st.clock_s - (twin.state().clock_s - made_at_s) <= at)
+                .count()
+        });
+        let remove_at = if now.cold_spot_at_s.is_some() {
+            Some(made_at_s)
+        } else if before_arrival > 1 {
+            let last = before_arrival - 1;
+            match reaches(last)? {
+                None => None,
+                Some(at) => {
+                    let (mut lo, mut hi, mut best) = (0, last, at);
+                    while hi - lo > 1 {
+                        let mid = (lo + hi) / 2;
+                        match reaches(mid)? {
+                            Some(at) => {
+                                hi = mid;
+                                best = at;
+                            }
+                            None => lo = mid,
+                        }
+                    }
+                    Some(best)
+                }
+            }
+        } else {
+            None
+        };
+        // Once the cold spot reaches the target on the pan, that is the latest removal needed.
+        let remove_at = match (remove_at, nominal.cold_spot) {
+            (Some(a), Some(c)) => Some(a.min(c)),
+            (a, c) => a.or(c),
+        };
+        (Some(now), remove_at)
+    };
     Ok(Forecast {
-        made_at_s: start.time_s,
-        core_at_s: core_at,
-        cold_spot_at_s: cold_at,
-        horizon_s: settings.horizon_s,
+        made_at_s,
+        horizon_s: until_s - made_at_s,
+        core,
+        cold_spot,
+        safe,
+        rest_now,
+        remove_at_s,
     })
 }

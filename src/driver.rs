@@ -14,6 +14,7 @@ use std::collections::{BTreeMap, HashMap};
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
+use crate::doneness::{DonenessNow, DonenessState, DonenessTracker, Forecast};
 use crate::material::ZERO_CELSIUS_K;
 use crate::payload::{Event, EventKind, PanTemperature, Power, Setpoint, SourceClock};
 use crate::scene::{PanConfig, Scene};
@@ -210,6 +211,9 @@ pub struct DriverContext {
     /// The grid of twin steps in the hob's time (s).
     pub step_s: f64,
     pub models: ModelCache,
+    /// Doneness forecasts every this many seconds of the hob's time; `None`: each scene's
+    /// `doneness.forecast_interval_s`; 0: none.
+    pub forecast_interval_s: Option<f64>,
 }
 
 /// One step of a twin: its outputs and the source time of the driving sample it used.
@@ -218,6 +222,16 @@ pub struct DriverStep {
     pub outputs: Outputs,
     /// The hob's clock of the sample held over the step (s).
     pub source_time_s: f64,
+    /// Doneness after the step (for a placed product).
+    pub doneness: Option<DonenessReport>,
+}
+
+/// Doneness now, the state, and the latest forecast.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DonenessReport {
+    pub now: DonenessNow,
+    pub state: DonenessState,
+    pub forecast: Option<Forecast>,
 }
 
 /// One hob's twin and the state of its input stream.
@@ -235,8 +249,15 @@ pub struct HobDriver {
     pub failed: Option<String>,
     /// The last twin step failed (the twin kept its state; tried again with the next sample).
     pub step_error: Option<String>,
-    /// A `removed` event arrived: the cook is over.
+    /// The cook is over: the product came off (and its rest, if it was followed, is over).
     pub removed: bool,
+    /// Doneness of the product being cooked or resting, and the latest forecast.
+    doneness: Option<DonenessTracker>,
+    forecast: Option<Forecast>,
+    /// Source time of the last forecast (s).
+    forecast_at_s: f64,
+    /// The context's forecast interval (s), if it overrides the scene's.
+    forecast_interval_s: Option<f64>,
     pub rejected: u64,
     pub last_rejection: Option<String>,
 }
@@ -256,6 +277,10 @@ impl HobDriver {
             failed: None,
             step_error: None,
             removed: false,
+            doneness: None,
+            forecast: None,
+            forecast_at_s: f64::NEG_INFINITY,
+            forecast_interval_s: None,
             rejected: 0,
             last_rejection: None,
         }
@@ -289,6 +314,7 @@ impl HobDriver {
     /// the steps taken.
     pub fn apply(&mut self, inputs: Vec<HobInput>, ctx: &DriverContext) -> Vec<DriverStep> {
         let mut steps = Vec::new();
+        self.forecast_interval_s = ctx.forecast_interval_s;
         for input in inputs {
             match input {
                 HobInput::Pan {
@@ -406,7 +432,12 @@ impl HobDriver {
             Ok(outputs) => {
                 self.reached_s = to_s;
                 self.step_error = None;
-                steps.push(DriverStep { outputs, source_time_s });
+                let doneness = self.follow_doneness(&inputs, to_s);
+                steps.push(DriverStep {
+                    outputs,
+                    source_time_s,
+                    doneness,
+                });
                 true
             }
             Err(e) => {
@@ -415,6 +446,56 @@ impl HobDriver {
                 false
             }
         }
+    }
+
+    /// Doneness after a step: the tracker follows the twin, a forecast is made every
+    /// `forecast_interval_s` of the hob's time, and a rest that is over lets the product go.
+    fn follow_doneness(&mut self, inputs: &Inputs, at_s: f64) -> Option<DonenessReport> {
+        let twin = self.twin.as_ref()?;
+        let tracker = self.doneness.as_mut()?;
+        let now = tracker.update(twin)?;
+        let config = tracker.config().clone();
+        let interval = self.forecast_interval_s.unwrap_or(config.forecast_interval_s);
+        if interval > 0.0 && at_s - self.forecast_at_s >= interval - STEP_TOLERANCE_S {
+            self.forecast_at_s = at_s;
+            match crate::doneness::forecast(twin, tracker, inputs) {
+                Ok(f) => self.forecast = Some(f),
+                Err(e) => tracing::warn!("doneness forecast failed: {e}"),
+            }
+        }
+        let mut state = DonenessState::of(&now, self.forecast.as_ref());
+        let rest_over = twin
+            .state()
+            .removed_at_s
+            .is_some_and(|r| twin.state().clock_s - r >= config.rest_s - STEP_TOLERANCE_S);
+        if rest_over {
+            // The rest is over: no product on the hob any more.
+            state = DonenessState::Idle;
+            self.end_cook(true);
+        }
+        Some(DonenessReport {
+            now,
+            state,
+            forecast: self.forecast,
+        })
+    }
+
+    /// Forgets the twin and the held inputs; `removed`: the cook is over.
+    fn end_cook(&mut self, removed: bool) {
+        self.twin = None;
+        self.failed = None;
+        self.step_error = None;
+        self.pan = None;
+        self.power = None;
+        self.doneness = None;
+        self.forecast = None;
+        self.forecast_at_s = f64::NEG_INFINITY;
+        self.removed = removed;
+    }
+
+    /// The twin steps to an event's time with the held value (if it is not there yet).
+    fn catch_up(&mut self, at_s: f64, steps: &mut Vec<DriverStep>) -> bool {
+        at_s - self.reached_s <= STEP_TOLERANCE_S || self.step_to(at_s, steps)
     }
 
     fn event(&mut self, event: Event, ctx: &DriverContext, steps: &mut Vec<DriverStep>) {
@@ -461,6 +542,11 @@ impl HobDriver {
                 let twin = self.twin.as_mut().expect("set above");
                 match twin.place_product() {
                     Ok(()) => {
+                        let mut tracker = DonenessTracker::new(&scene.doneness, twin);
+                        tracker.update(twin);
+                        self.doneness = Some(tracker);
+                        self.forecast = None;
+                        self.forecast_at_s = f64::NEG_INFINITY;
                         self.scene = name;
                         self.failed = None;
                         self.removed = false;
@@ -469,19 +555,40 @@ impl HobDriver {
                     Err(e) => self.failed = Some(e.to_string()),
                 }
             }
-            // Both start over as a new driver (the live service drops the hob's driver after a
-            // removal); a reset also restarted the source clocks in the inbox.
-            EventKind::Removed | EventKind::Reset => {
-                self.twin = None;
-                self.failed = None;
-                self.step_error = None;
-                self.pan = None;
-                self.power = None;
-                self.removed = event.event == EventKind::Removed;
+            // Off the pan: the product rests (convection only) while its carry-over is followed,
+            // `rest_s` of the hob's time; the driver then lets it go.
+            EventKind::Removed if self.placed() && self.failed.is_none() => {
+                if !self.catch_up(event.source_time_s, steps) {
+                    self.end_cook(true);
+                    return;
+                }
+                let twin = self.twin.as_mut().expect("placed");
+                let resting = twin.resting();
+                let rest_s = self.doneness.as_ref().map_or(0.0, |d| d.config().rest_s);
+                if resting || rest_s <= 0.0 || twin.remove_product().is_err() {
+                    self.end_cook(true);
+                } else {
+                    // The forecast now is the rest's.
+                    self.forecast_at_s = f64::NEG_INFINITY;
+                }
             }
+            // Both start over as a new driver (the live service drops the hob's driver once the
+            // cook is over); a reset also restarted the source clocks in the inbox.
+            EventKind::Removed | EventKind::Reset => self.end_cook(event.event == EventKind::Removed),
             EventKind::Flipped => {
-                // The model heats from one side only (the paper's cooks are single-sided).
-                self.reject("event flipped: not modelled (single-sided cooking)".into());
+                if !self.placed() || self.failed.is_some() {
+                    self.reject("event flipped: no product on the pan".into());
+                    return;
+                }
+                if !self.catch_up(event.source_time_s, steps) {
+                    return;
+                }
+                let twin = self.twin.as_mut().expect("placed");
+                match twin.flip_product() {
+                    // A new forecast for the other side down.
+                    Ok(()) => self.forecast_at_s = f64::NEG_INFINITY,
+                    Err(e) => self.reject(format!("event flipped: {e}")),
+                }
             }
         }
     }

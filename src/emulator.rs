@@ -3,7 +3,9 @@
 //! publishing the pan thermocouple and the power like a real hob, and obeying setpoint changes.
 //!
 //! Timeline: switch-on and preheat (`hob.preheat_s` of the scene), a `placed` event, the cook
-//! (`duration_s`), a `removed` event. At `speed` X, one simulated second takes 1/X s of wall time.
+//! (`duration_s`, with a `flipped` event at each of `flip_at_s`), a `removed` event, and, for
+//! `rest_s`, the hob still on with the pan empty. At `speed` X, one simulated second takes 1/X s of
+//! wall time.
 
 use std::future::Future;
 use std::time::Duration;
@@ -38,6 +40,11 @@ pub struct EmulatorConfig {
     pub publish_pan: bool,
     /// Seed of the thermocouple noise: the same seed, the same samples.
     pub seed: u64,
+    /// Turn the product over at these times since placement (s), ascending.
+    pub flip_at_s: Vec<f64>,
+    /// After `removed`, go on publishing this long with the pan empty (s): the twin follows the
+    /// product's rest on those samples.
+    pub rest_s: f64,
 }
 
 /// One published pan sample, as the emulator sent it.
@@ -85,8 +92,12 @@ struct HobEmulator {
     noise_k: f64,
     scene_name: String,
     publish_pan: bool,
-    /// The `removed` event has been sent.
+    /// The last sample has been sent.
     done: bool,
+    /// The `removed` event has been sent.
+    removed: bool,
+    flips: std::collections::VecDeque<f64>,
+    rest_s: f64,
     report: EmulatorReport,
 }
 
@@ -103,6 +114,24 @@ impl HobEmulator {
             config.speed.is_finite() && config.speed > 0.0 && config.sample_interval_s > 0.0,
             "speed and sample interval must be positive"
         );
+        anyhow::ensure!(
+            config.rest_s.is_finite() && config.rest_s >= 0.0,
+            "the rest after removal must be ≥ 0 s (got {})",
+            config.rest_s
+        );
+        for (k, &t) in config.flip_at_s.iter().enumerate() {
+            anyhow::ensure!(
+                t.is_finite() && t > 0.0 && t < config.scene.duration_s,
+                "flip times must lie within the cook, 0 < t < {} s (got {t} s)",
+                config.scene.duration_s
+            );
+            anyhow::ensure!(
+                k == 0 || t > config.flip_at_s[k - 1],
+                "flip times must increase (got {} s after {} s)",
+                t,
+                config.flip_at_s[k - 1]
+            );
+        }
         Ok(HobEmulator {
             twin: Twin::new(config.scene.clone())?,
             inputs: Inputs {
@@ -117,6 +146,9 @@ impl HobEmulator {
             scene_name: config.scene_name.clone(),
             publish_pan: config.publish_pan,
             done: false,
+            removed: false,
+            flips: config.flip_at_s.iter().copied().collect(),
+            rest_s: config.rest_s,
             report: EmulatorReport::default(),
         })
     }
@@ -147,6 +179,18 @@ impl HobEmulator {
             };
             out.push(("event", serde_json::to_vec(&event)?));
         }
+        if let Some(placed) = self.report.placed_at_s {
+            if !self.removed && self.flips.front().is_some_and(|&f| clock - placed >= f - 1e-9) {
+                self.flips.pop_front();
+                self.twin.flip_product()?;
+                let event = Event {
+                    event: EventKind::Flipped,
+                    scene: None,
+                    source_time_s: clock,
+                };
+                out.push(("event", serde_json::to_vec(&event)?));
+            }
+        }
         let o = self.twin.outputs();
         let pan_c = o.pan_sensor_c + self.noise_k * self.noise.gaussian();
         if self.publish_pan {
@@ -167,22 +211,28 @@ impl HobEmulator {
             power_w: o.power_w,
             core_c: o.core_c,
         });
-        // The last samples, then the product comes off.
-        if clock >= self.end_s - 1e-9 {
+        // The last samples, then the product comes off; the hob may stay on a while.
+        if !self.removed && clock >= self.end_s - 1e-9 {
             let event = Event {
                 event: EventKind::Removed,
                 scene: None,
                 source_time_s: clock,
             };
             out.push(("event", serde_json::to_vec(&event)?));
+            self.removed = true;
+            if self.rest_s > 0.0 {
+                self.twin.remove_product()?;
+            }
+        }
+        if clock >= self.end_s + self.rest_s - 1e-9 {
             self.done = true;
         }
         Ok(Some(out))
     }
 
-    /// Advances the hob by `dt` (s), not beyond the end of the cook.
+    /// Advances the hob by `dt` (s), not beyond the end of the session.
     fn advance(&mut self, dt: f64) -> anyhow::Result<()> {
-        let dt = dt.min(self.end_s - self.clock_s());
+        let dt = dt.min(self.end_s + self.rest_s - self.clock_s());
         if dt > 0.0 {
             self.twin.step(dt, &self.inputs)?;
         }

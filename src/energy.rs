@@ -75,6 +75,10 @@ pub struct EnergyLedger {
     pub pan_initial_j: f64,
     /// Enthalpy of the product at switch-on (J, relative to 0 °C).
     pub product_initial_j: f64,
+    /// Enthalpy and water the remapping of a flip added (J, kg): zero on a mesh symmetric about
+    /// mid-height, where turning the product over permutes its nodes.
+    pub remap_j: f64,
+    pub remap_kg: f64,
 }
 
 impl EnergyLedger {
@@ -101,7 +105,7 @@ impl EnergyLedger {
 
     /// The water balance with `remaining_kg` in the product.
     pub fn water_balance(&self, remaining_kg: f64) -> WaterBalance {
-        let residual = self.water_initial_kg - remaining_kg - self.evaporated_kg() - self.drip_kg;
+        let residual = self.water_initial_kg + self.remap_kg - remaining_kg - self.evaporated_kg() - self.drip_kg;
         WaterBalance {
             initial_kg: self.water_initial_kg,
             remaining_kg,
@@ -125,7 +129,7 @@ impl EnergyLedger {
     pub fn balance(&self, pan_j: f64, product_j: f64) -> EnergyBalance {
         let stored = (pan_j - self.pan_initial_j) + (product_j - self.product_initial_j);
         let lost = self.pan_air_loss_j + self.product_air_loss_j;
-        let residual = self.supplied_j() - stored - lost - self.evaporation_j - self.drip_j;
+        let residual = self.supplied_j() + self.remap_j - stored - lost - self.evaporation_j - self.drip_j;
         let supplied = self.supplied_j();
         EnergyBalance {
             supplied_j: supplied,

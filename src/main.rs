@@ -9,7 +9,7 @@ use clap::{Parser, Subcommand};
 
 use hobtwin::bench::{markdown_table, refinement_study};
 use hobtwin::scene::{Integrator, Refinement, Scene};
-use hobtwin::simulate::{simulate, write_csv, write_fields_csv, Summary};
+use hobtwin::simulate::{write_csv, write_fields_csv, Summary};
 use hobtwin::solver::LinearSolverKind;
 
 #[derive(Parser)]
@@ -60,6 +60,9 @@ enum Command {
         /// Timed forecasts (the median is reported).
         #[arg(long, default_value_t = 7)]
         repeats: usize,
+        /// Turn the product over at these times since placement (s), before `--at`.
+        #[arg(long, value_delimiter = ',')]
+        flip_at: Vec<f64>,
     },
     /// A Zenoh router in this process (for a fleet without zenohd), until Ctrl-C or SIGTERM.
     Router {
@@ -87,6 +90,11 @@ enum Command {
         /// Write the final nodal fields (position, temperature, water) as CSV.
         #[arg(long)]
         fields: Option<PathBuf>,
+        /// Doneness forecasts every this many seconds of cooking (s): with --replay, the scene's
+        /// `doneness.forecast_interval_s` (5 s) by default, as `serve`; for a scene, none by default
+        /// (each costs about 0.3 s). 0: none.
+        #[arg(long)]
+        forecast_interval: Option<f64>,
         #[command(flatten)]
         overrides: Overrides,
     },
@@ -284,6 +292,10 @@ struct ServeArgs {
     /// Also record the served hobs' inputs and the twins' outputs to this MCAP file.
     #[arg(long)]
     record: Option<PathBuf>,
+    /// Doneness forecasts every this many seconds of a hob's time (default: each scene's
+    /// `doneness.forecast_interval_s`, 5 s; about 0.3 s of one core each); 0: none.
+    #[arg(long)]
+    forecast_interval: Option<f64>,
 }
 
 #[derive(clap::Args)]
@@ -308,6 +320,13 @@ struct EmulateArgs {
     /// Seed of the noise (the default depends on the hob id).
     #[arg(long)]
     seed: Option<u64>,
+    /// Turn the product over at these times since placement (s), e.g. `300` or `60,120,180`.
+    #[arg(long, value_delimiter = ',')]
+    flip_at: Vec<f64>,
+    /// After removing the product, keep the hob on and publishing this long (s), so that a twin
+    /// follows the product's rest.
+    #[arg(long, default_value_t = 0.0)]
+    rest: f64,
     /// Write the whole session to this MCAP file as fast as it computes, instead of publishing
     /// it live (the same arguments give the same file, byte for byte).
     #[arg(long)]
@@ -348,6 +367,12 @@ struct DemoArgs {
     /// The hob and product to emulate; the twin uses the same product.
     #[arg(long, default_value = "twin-config/burger-f2.toml")]
     scene: PathBuf,
+    /// Turn the product over at these times since placement (s), e.g. `300`.
+    #[arg(long, value_delimiter = ',')]
+    flip_at: Vec<f64>,
+    /// Rest the product this long after the cook (s), the twin following its carry-over.
+    #[arg(long, default_value_t = 0.0)]
+    rest: f64,
 }
 
 /// Numerical settings that override the scene's.
@@ -417,18 +442,28 @@ fn main() -> Result<()> {
             at,
             pan,
             repeats,
-        } => run_bench_forecast(scene, at, pan, repeats),
+            flip_at,
+        } => run_bench_forecast(scene, at, pan, repeats, &flip_at),
         Command::Simulate {
             scene,
             replay,
             csv,
             summary,
             fields,
+            forecast_interval,
             overrides,
-        } => match scene {
-            Some(scene) => run_simulate(scene, csv, summary, fields, overrides),
-            None => run_simulate_replay(replay, csv),
-        },
+        } => {
+            if let Some(f) = forecast_interval {
+                anyhow::ensure!(
+                    f.is_finite() && f >= 0.0,
+                    "--forecast-interval must be a number of seconds ≥ 0 (got {f})"
+                );
+            }
+            match scene {
+                Some(scene) => run_simulate(scene, csv, summary, fields, forecast_interval, overrides),
+                None => run_simulate_replay(replay, csv, forecast_interval),
+            }
+        }
         Command::Bench {
             scenes,
             factors,
@@ -446,11 +481,12 @@ fn run_simulate(
     csv: Option<PathBuf>,
     summary: Option<PathBuf>,
     fields: Option<PathBuf>,
+    forecast_interval: Option<f64>,
     overrides: Overrides,
 ) -> Result<()> {
     let scene = overrides.apply(Scene::load(&scene_path)?)?;
     let interactive = std::io::stderr().is_terminal();
-    let sim = simulate(&scene, |fraction| {
+    let sim = hobtwin::simulate::simulate_with_forecasts(&scene, forecast_interval, |fraction| {
         if interactive {
             eprint!("\r  simulating {}: {:>3.0} %", scene.name, 100.0 * fraction);
         }
@@ -757,6 +793,7 @@ async fn run_serve(args: ServeArgs) -> Result<()> {
         stale_after_s: args.stale_after,
         idle_timeout_s: 600.0,
         input: args.input,
+        forecast_interval_s: args.forecast_interval,
     };
     let (stop_recording, recording) = match &args.record {
         Some(path) => {
@@ -826,6 +863,8 @@ fn emulator_config(
         target_c: Some(level_c(level)?),
         publish_pan: true,
         seed: 0x9E37_79B9_7F4A_7C15 ^ hob.len() as u64,
+        flip_at_s: Vec::new(),
+        rest_s: 0.0,
     })
 }
 
@@ -840,6 +879,8 @@ async fn run_emulate(args: EmulateArgs) -> Result<()> {
     )?;
     let config = hobtwin::emulator::EmulatorConfig {
         seed: args.seed.unwrap_or(config.seed),
+        flip_at_s: args.flip_at.clone(),
+        rest_s: args.rest,
         ..config
     };
     if let Some(path) = &args.to_mcap {
@@ -875,8 +916,20 @@ async fn run_emulate(args: EmulateArgs) -> Result<()> {
 }
 
 async fn run_demo(args: DemoArgs) -> Result<()> {
-    let emulated = emulator_config("", "demo", &args.scene, &args.level, args.speed, 0.2)?;
+    let emulated = hobtwin::emulator::EmulatorConfig {
+        flip_at_s: args.flip_at.clone(),
+        rest_s: args.rest,
+        ..emulator_config("", "demo", &args.scene, &args.level, args.speed, 0.2)?
+    };
+    // The twin lets the product go when the hob's rest ends.
     let scene = emulated.scene.clone();
+    let scene = Scene {
+        doneness: hobtwin::doneness::DonenessConfig {
+            rest_s: args.rest,
+            ..scene.doneness
+        },
+        ..scene
+    };
     let duration_s = scene.duration_s;
     let session = open_session(&ZenohArgs::default()).await?;
     let config = hobtwin::service::ServeConfig {
@@ -889,6 +942,8 @@ async fn run_demo(args: DemoArgs) -> Result<()> {
         stale_after_s: 5.0,
         idle_timeout_s: 600.0,
         input: hobtwin::service::InputChoice::Auto,
+        // About one forecast per wall second at the demo's speed.
+        forecast_interval_s: Some(args.speed.max(5.0)),
     };
     let latest = std::sync::Arc::new(std::sync::Mutex::new(std::collections::BTreeMap::<
         String,
@@ -942,10 +997,12 @@ async fn run_demo(args: DemoArgs) -> Result<()> {
                     get("shrinkage", "shrinkage_pct").unwrap_or(f64::NAN),
                     get("power", "power_w").unwrap_or(f64::NAN),
                 );
+                let doneness = v.get("doneness").map_or(String::new(), doneness_line);
                 if interactive {
-                    eprint!("\r{line}");
+                    // Two lines, redrawn in place.
+                    eprint!("\r\x1b[2K{line}\n\x1b[2K{doneness}\x1b[1A\r");
                 } else if t - last_printed >= 60.0 {
-                    println!("{line}");
+                    println!("{line}\n  {doneness}");
                     last_printed = t;
                 }
             }
@@ -963,7 +1020,10 @@ async fn run_demo(args: DemoArgs) -> Result<()> {
     drop(power);
     let v = latest.lock().expect("view lock").clone();
     if interactive {
-        eprintln!();
+        eprintln!("\n");
+    }
+    if let Some(d) = v.get("doneness") {
+        println!("{}", doneness_line(d));
     }
     let core = v.get("core_temperature").cloned().unwrap_or_default();
     let weight = v.get("weight_loss").cloned().unwrap_or_default();
@@ -983,6 +1043,40 @@ async fn run_demo(args: DemoArgs) -> Result<()> {
     emulator?;
     close_session(&session).await?;
     Ok(())
+}
+
+/// The demo's doneness line from a `twin/{id}/doneness` payload: state, cold spot, percent,
+/// lethality and the forecast with its range.
+fn doneness_line(d: &serde_json::Value) -> String {
+    let num = |k: &str| d.get(k).and_then(|x| x.as_f64());
+    let f = |k: &str| num(k).unwrap_or(f64::NAN);
+    let when = |k: &str| {
+        let range = match (num(&format!("{k}_earliest_s")), num(&format!("{k}_latest_s"))) {
+            (Some(a), Some(b)) => format!(" ({a:.0}–{b:.0} s)"),
+            (Some(a), None) => format!(" ({a:.0} s – beyond the horizon)"),
+            _ => String::new(),
+        };
+        match (num("forecast_made_at_s"), num(&format!("{k}_at_s"))) {
+            (None, _) => "no forecast yet".to_string(),
+            (Some(_), Some(t)) => format!("at {t:.0} s{range}"),
+            (Some(_), None) => "not reachable at the present plan".to_string(),
+        }
+    };
+    let state = d.get("state").and_then(|s| s.as_str()).unwrap_or("?");
+    let mut line = format!(
+        "doneness: {state:<14} cold spot {:5.1} °C ({:3.0} % of {:.1} °C)  log reduction {:.1}/{:.0}  core to target {}  cold spot {}",
+        f("cold_spot_c"),
+        f("percent_to_target_pct"),
+        f("target_c"),
+        f("log_reduction"),
+        f("lethality_target_log"),
+        when("core_target"),
+        when("cold_spot_target")
+    );
+    if let Some(r) = num("remove_at_s") {
+        line += &format!("  remove at {r:.0} s and rest");
+    }
+    line
 }
 
 async fn run_router(listen: String) -> Result<()> {
@@ -1030,6 +1124,9 @@ async fn run_bench_live(args: BenchLiveArgs) -> Result<()> {
             stale_after_s: 5.0,
             idle_timeout_s: 600.0,
             input: hobtwin::service::InputChoice::Auto,
+            // The stepping capacity; a forecast costs about 0.3 s of one core per hob
+            // (`bench-forecast`).
+            forecast_interval_s: Some(0.0),
         };
         // Send times of the pan samples, by source time (shared by every hob of one tick).
         let sent: std::sync::Arc<std::sync::Mutex<std::collections::HashMap<u64, std::time::Instant>>> =
@@ -1260,7 +1357,7 @@ async fn run_replay(args: ReplayArgs) -> Result<()> {
     Ok(())
 }
 
-fn run_simulate_replay(args: OfflineReplayArgs, csv: Option<PathBuf>) -> Result<()> {
+fn run_simulate_replay(args: OfflineReplayArgs, csv: Option<PathBuf>, forecast_interval: Option<f64>) -> Result<()> {
     let path = args.replay.clone().expect("clap: --scene or --replay");
     let recording = hobtwin::recording::read_recording(&path)?;
     let hobs = recording.hob_ids();
@@ -1296,6 +1393,7 @@ fn run_simulate_replay(args: OfflineReplayArgs, csv: Option<PathBuf>) -> Result<
         input: args.input,
         step_s: args.step,
         models: Default::default(),
+        forecast_interval_s: forecast_interval,
     };
     let run = hobtwin::simulate::simulate_replay(&recording, &hob, &args.prefix, &context);
     anyhow::ensure!(
@@ -1309,7 +1407,7 @@ fn run_simulate_replay(args: OfflineReplayArgs, csv: Option<PathBuf>) -> Result<
             .steps
             .iter()
             .filter(|(_, s)| s.outputs.placed)
-            .map(|(_, s)| hobtwin::simulate::Row::from_outputs(&s.outputs))
+            .map(|(_, s)| hobtwin::simulate::Row::from_step(s))
             .collect();
         let mut out =
             BufWriter::new(File::create(csv_path).with_context(|| format!("creating {}", csv_path.display()))?);
@@ -1479,43 +1577,62 @@ async fn run_bench_record(args: BenchRecordArgs) -> Result<()> {
     emit(&table)
 }
 
-fn run_bench_forecast(scene_path: PathBuf, at: f64, pan: f64, repeats: usize) -> Result<()> {
+fn run_bench_forecast(scene_path: PathBuf, at: f64, pan: f64, repeats: usize, flip_at: &[f64]) -> Result<()> {
     anyhow::ensure!(at.is_finite() && at > 0.0, "--at must be a positive time (got {at})");
     anyhow::ensure!(repeats > 0, "--repeats must be at least 1");
     let scene = Scene::load(&scene_path)?;
     let mut twin = hobtwin::Twin::new(hobtwin::driver::measured_pan_scene(&scene, pan))?;
     twin.place_product()?;
+    let mut tracker = hobtwin::doneness::DonenessTracker::new(&scene.doneness, &twin);
+    tracker.update(&twin);
     let inputs = hobtwin::Inputs {
         pan_temperature_k: Some(pan + hobtwin::material::ZERO_CELSIUS_K),
         ..Default::default()
     };
     // Placed and cooked to `at` in the live twin's one-second steps.
+    let mut flips: Vec<f64> = flip_at.to_vec();
+    flips.sort_by(f64::total_cmp);
     while twin.outputs().time_s < at - 1e-9 {
         twin.step(1.0f64.min(at - twin.outputs().time_s), &inputs)?;
+        tracker.update(&twin);
+        if flips.first().is_some_and(|&f| twin.outputs().time_s >= f - 1e-9) {
+            flips.remove(0);
+            twin.flip_product()?;
+        }
     }
-    let settings = hobtwin::doneness::ForecastSettings::default();
     let mut walls = Vec::new();
     let mut last = None;
     for _ in 0..repeats {
         let started = std::time::Instant::now();
-        last = Some(hobtwin::doneness::forecast(&twin, &inputs, settings)?);
+        last = Some(hobtwin::doneness::forecast(&twin, &tracker, &inputs)?);
         walls.push(started.elapsed().as_secs_f64());
     }
     walls.sort_by(f64::total_cmp);
     let median = walls[walls.len() / 2];
     let f = last.expect("at least one forecast");
-    let show = |t: Option<f64>| t.map_or("not reachable within the horizon".to_string(), |t| format!("{t:.1} s"));
+    let d = &scene.doneness;
+    let interval = d.forecast_interval_s;
     emit(&format!(
-        "forecast of {} at t = {at} s with the pan at {pan} °C (horizon {} s): core reaches {} °C at {}, cold spot at {}\n  \
-         wall per forecast: median {:.3} s of {repeats} (min {:.3}, max {:.3}); at one forecast per 5 s: {:.1} % of one core per hob\n",
+        "forecast of {} at t = {at} s with the pan at {pan} °C (horizon {} s, H_c ± {:.0} %, core ± 1 mm):\n  \
+         core at {} °C: {}\n  cold spot at {} °C: {}\n  lethality {} log: {}\n  remove at: {}\n  \
+         wall per forecast: median {median:.3} s of {repeats} (min {:.3}, max {:.3}); at one forecast per {interval} s: \
+         {:.1} % of one core per hob\n",
         scene.name,
-        settings.horizon_s,
-        settings.target_c,
-        show(f.core_at_s),
-        show(f.cold_spot_at_s),
-        median,
+        f.horizon_s,
+        100.0 * d.contact_conductance_uncertainty,
+        d.target_c,
+        hobtwin::doneness::describe_arrival(&f.core),
+        d.target_c,
+        hobtwin::doneness::describe_arrival(&f.cold_spot),
+        d.lethality_target_log,
+        hobtwin::doneness::describe_arrival(&f.safe),
+        f.remove_at_s
+            .map_or("no removal within the horizon rests to the target".to_string(), |t| format!(
+                "{t:.0} s (rest {} s)",
+                d.rest_s
+            )),
         walls[0],
         walls[walls.len() - 1],
-        100.0 * median / 5.0
+        100.0 * median / interval
     ))
 }

@@ -107,6 +107,57 @@ fn locate_1d(breaks: &[f64], x: f64) -> Option<(usize, f64)> {
     Some((i, (2.0 * (x - a) / (b - a) - 1.0).clamp(-1.0, 1.0)))
 }
 
+/// Turning a field over, z → H − z, on the quadratic elements of `breaks` (0 … H): the matrix P
+/// (nodes × nodes, nodes = [`with_midpoints`]) with `new = P old`, the L2 projection of the
+/// mirrored field onto the elements. It conserves ∫ f dz (constants are in the space), and on a
+/// mesh symmetric about mid-height it is the exact permutation; on a graded mesh a steep front
+/// mirrored into coarse elements is averaged rather than sampled.
+pub fn mirror_projection(breaks: &[f64]) -> Vec<Vec<f64>> {
+    use crate::element::lagrange3;
+    use crate::quadrature::GAUSS_3;
+    let n = 2 * (breaks.len() - 1) + 1;
+    let height = breaks[breaks.len() - 1];
+    let basis = |z: f64| -> (usize, [f64; 3]) {
+        let e = breaks
+            .partition_point(|&b| b <= z)
+            .saturating_sub(1)
+            .min(breaks.len() - 2);
+        let (a, b) = (breaks[e], breaks[e + 1]);
+        (2 * e, lagrange3((2.0 * (z - a) / (b - a) - 1.0).clamp(-1.0, 1.0)))
+    };
+    let mut pieces: Vec<f64> = breaks
+        .iter()
+        .copied()
+        .chain(breaks.iter().map(|b| height - b))
+        .collect();
+    pieces.sort_by(f64::total_cmp);
+    pieces.dedup_by(|a, b| (*a - *b).abs() <= 1e-12 * height);
+    let mut mass = nalgebra::DMatrix::<f64>::zeros(n, n);
+    let mut overlap = nalgebra::DMatrix::<f64>::zeros(n, n);
+    for w in pieces.windows(2) {
+        let (a, b) = (w[0], w[1]);
+        for (&s, &weight) in GAUSS_3.points.iter().zip(GAUSS_3.weights) {
+            let z = 0.5 * (a + b) + 0.5 * (b - a) * s;
+            let dz = 0.5 * (b - a) * weight;
+            let (i0, ni) = basis(z);
+            let (j0, nj) = basis(height - z);
+            for (i, vi) in ni.iter().enumerate() {
+                for (j, vj) in ni.iter().enumerate() {
+                    mass[(i0 + i, i0 + j)] += vi * vj * dz;
+                }
+                for (j, vj) in nj.iter().enumerate() {
+                    overlap[(i0 + i, j0 + j)] += vi * vj * dz;
+                }
+            }
+        }
+    }
+    let projection = mass
+        .lu()
+        .solve(&overlap)
+        .expect("the mass matrix of a valid 1D mesh is regular");
+    (0..n).map(|i| (0..n).map(|j| projection[(i, j)]).collect()).collect()
+}
+
 /// The mesh of one scene: nodes, Q9 elements, boundary faces and the contact.
 #[derive(Debug, Clone)]
 pub struct Mesh {

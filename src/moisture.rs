@@ -137,7 +137,7 @@ pub struct WaterGrid {
 }
 
 /// The control-volume faces around each lattice coordinate: halfway to the neighbours.
-fn half_faces(x: &[f64]) -> Vec<(f64, f64)> {
+pub fn half_faces(x: &[f64]) -> Vec<(f64, f64)> {
     (0..x.len())
         .map(|i| {
             let lo = if i == 0 { x[0] } else { 0.5 * (x[i - 1] + x[i]) };
@@ -147,6 +147,27 @@ fn half_faces(x: &[f64]) -> Vec<(f64, f64)> {
                 0.5 * (x[i] + x[i + 1])
             };
             (lo, hi)
+        })
+        .collect()
+}
+
+/// Turning the lattice over, z → H − z: each new cell's water as the overlap-weighted average of
+/// the mirrored old cells along z (`z` the lattice levels). Conserves Σ V c exactly and keeps
+/// water non-negative; on a lattice symmetric about mid-height it is the exact permutation.
+pub fn mirror_cells(z: &[f64]) -> Vec<Vec<(usize, f64)>> {
+    let height = z[z.len() - 1];
+    let faces = half_faces(z);
+    faces
+        .iter()
+        .map(|&(a, b)| {
+            faces
+                .iter()
+                .enumerate()
+                .filter_map(|(j, &(a_old, b_old))| {
+                    let overlap = b.min(height - a_old) - a.max(height - b_old);
+                    (overlap > 1e-12 * height).then(|| (j, overlap / (b - a)))
+                })
+                .collect()
         })
         .collect()
 }

@@ -110,6 +110,124 @@ pub struct WeightLoss {
     pub drip_loss_pct: f64,
 }
 
+/// `twin/{id}/doneness`: doneness from the whole field, its state and forecast (issue #7). Times
+/// of events are seconds since placement; `null`: not (yet) known, or, for a forecast, not
+/// reachable at the present plan within the horizon.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Doneness {
+    pub time_s: f64,
+    /// The hob's clock of the latest sample used (s).
+    pub source_time_s: f64,
+    /// `idle`, `placed`, `heating`, `predicting`, `target_reached`, `safe`, `resting`.
+    pub state: crate::doneness::DonenessState,
+    /// The coldest point of the centre line (°C) and where it is now (m).
+    pub cold_spot_c: f64,
+    pub cold_spot_r_m: f64,
+    pub cold_spot_z_m: f64,
+    pub core_c: f64,
+    /// Coldest node of the whole product, the evaporating skin and rim included (°C).
+    pub surface_min_c: f64,
+    pub target_c: f64,
+    pub percent_to_target_pct: f64,
+    /// log₁₀ reduction of the pathogen at the least-treated point, and the lethality target.
+    pub log_reduction: f64,
+    pub lethality_target_log: f64,
+    pub seconds_above_threshold_s: f64,
+    pub target_reached_at_s: Option<f64>,
+    pub safe_at_s: Option<f64>,
+    /// When the forecast was made (s since placement); `null` before the first.
+    pub forecast_made_at_s: Option<f64>,
+    pub forecast_horizon_s: Option<f64>,
+    /// The cold spot on the pan at the present plan: nominal, earliest and latest of the range.
+    pub cold_spot_target_at_s: Option<f64>,
+    pub cold_spot_target_earliest_s: Option<f64>,
+    pub cold_spot_target_latest_s: Option<f64>,
+    pub core_target_at_s: Option<f64>,
+    pub core_target_earliest_s: Option<f64>,
+    pub core_target_latest_s: Option<f64>,
+    pub lethality_target_at_s: Option<f64>,
+    pub lethality_target_earliest_s: Option<f64>,
+    pub lethality_target_latest_s: Option<f64>,
+    /// Why there is no time for the cold spot, when there is none (e.g. "not reachable at the
+    /// present plan within 1800 s: turn the product over").
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub message: Option<String>,
+    /// Removal and rest: the earliest removal after which the rest carries the cold spot to the
+    /// target, and the rest's peaks if it came off now (or, resting, the rest under way).
+    pub remove_at_s: Option<f64>,
+    pub rest_cold_spot_peak_c: Option<f64>,
+    pub rest_core_peak_c: Option<f64>,
+    pub rest_core_peak_at_s: Option<f64>,
+    /// Quality and energy (Sect. 5.3): seconds each side browned above 140 °C, flips, water
+    /// retained, energy supplied and absorbed since placement.
+    pub browning_first_side_s: f64,
+    pub browning_second_side_s: f64,
+    pub flips: usize,
+    pub water_retained_pct: f64,
+    pub energy_supplied_j: f64,
+    pub energy_absorbed_j: f64,
+}
+
+impl Doneness {
+    pub fn new(report: &crate::driver::DonenessReport, source_time_s: f64) -> Doneness {
+        let n = &report.now;
+        let f = report.forecast.as_ref();
+        let rest = f.and_then(|f| f.rest_now);
+        let message = match (report.state, f) {
+            (crate::doneness::DonenessState::Heating, Some(f)) if f.cold_spot.at_s.is_none() => Some(format!(
+                "the cold spot does not reach {} °C at the present plan within {:.0} s{}",
+                n.target_c,
+                f.horizon_s,
+                if n.resting {
+                    ""
+                } else {
+                    ": turn the product over or raise the heat"
+                }
+            )),
+            _ => None,
+        };
+        Doneness {
+            time_s: n.time_s,
+            source_time_s,
+            state: report.state,
+            cold_spot_c: n.cold_spot_c,
+            cold_spot_r_m: n.cold_spot_r_m,
+            cold_spot_z_m: n.cold_spot_z_m,
+            core_c: n.core_c,
+            surface_min_c: n.surface_min_c,
+            target_c: n.target_c,
+            percent_to_target_pct: n.percent_to_target,
+            log_reduction: n.log_reduction,
+            lethality_target_log: n.lethality_target_log,
+            seconds_above_threshold_s: n.seconds_above_threshold_s,
+            target_reached_at_s: n.target_reached_at_s,
+            safe_at_s: n.safe_at_s,
+            forecast_made_at_s: f.map(|f| f.made_at_s),
+            forecast_horizon_s: f.map(|f| f.horizon_s),
+            cold_spot_target_at_s: f.and_then(|f| f.cold_spot.at_s),
+            cold_spot_target_earliest_s: f.and_then(|f| f.cold_spot.earliest_s),
+            cold_spot_target_latest_s: f.and_then(|f| f.cold_spot.latest_s),
+            core_target_at_s: f.and_then(|f| f.core.at_s),
+            core_target_earliest_s: f.and_then(|f| f.core.earliest_s),
+            core_target_latest_s: f.and_then(|f| f.core.latest_s),
+            lethality_target_at_s: f.and_then(|f| f.safe.at_s),
+            lethality_target_earliest_s: f.and_then(|f| f.safe.earliest_s),
+            lethality_target_latest_s: f.and_then(|f| f.safe.latest_s),
+            message,
+            remove_at_s: f.and_then(|f| f.remove_at_s),
+            rest_cold_spot_peak_c: rest.map(|r| r.cold_spot_peak_c),
+            rest_core_peak_c: rest.map(|r| r.core_peak_c),
+            rest_core_peak_at_s: rest.map(|r| r.core_peak_at_s),
+            browning_first_side_s: n.browning_first_side_s,
+            browning_second_side_s: n.browning_second_side_s,
+            flips: n.flips,
+            water_retained_pct: n.water_retained_pct,
+            energy_supplied_j: n.energy_supplied_j,
+            energy_absorbed_j: n.energy_absorbed_j,
+        }
+    }
+}
+
 /// Why an input payload was refused.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum Rejection {

@@ -21,7 +21,7 @@ use serde::{Deserialize, Serialize};
 const PROFILE: &str = "";
 
 /// The payload schemas by the topic's last part (after `hob/{id}/` or `twin/{id}/`).
-pub const SCHEMAS: [(&str, &str, &str); 9] = [
+pub const SCHEMAS: [(&str, &str, &str); 10] = [
     (
         "pan/temperature",
         "hobtwin.pan_temperature",
@@ -46,6 +46,7 @@ pub const SCHEMAS: [(&str, &str, &str); 9] = [
         "hobtwin.shrinkage",
         include_str!("../schemas/shrinkage.json"),
     ),
+    ("doneness", "hobtwin.doneness", include_str!("../schemas/doneness.json")),
     ("status", "hobtwin.status", include_str!("../schemas/status.json")),
 ];
 

@@ -50,6 +50,9 @@ pub struct Scene {
     /// Where the product's thermocouples sit.
     #[serde(default)]
     pub probes: ProbeConfig,
+    /// Doneness: target, pathogen, lethality target, forecast and rest (issue #7).
+    #[serde(default)]
+    pub doneness: crate::doneness::DonenessConfig,
 }
 
 /// The burger's shrinking solid: a nearly incompressible neo-Hookean matrix (Eq. 9) with the
@@ -485,6 +488,19 @@ impl Scene {
         c.positive("duration_s", self.duration_s);
         c.positive("output_interval_s", self.output_interval_s);
 
+        for (key, reason) in self.doneness.problems() {
+            c.fail(&format!("doneness.{key}"), reason);
+        }
+        if self.doneness.cold_spot_skin_m >= 0.5 * self.product.height_m {
+            c.fail(
+                "doneness.cold_spot_skin_m",
+                format!(
+                    "must be below half the product's height ({} m; got {} m)",
+                    0.5 * self.product.height_m,
+                    self.doneness.cold_spot_skin_m
+                ),
+            );
+        }
         let p = &self.product;
         c.positive("product.radius_m", p.radius_m);
         c.positive("product.height_m", p.height_m);

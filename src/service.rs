@@ -50,6 +50,9 @@ pub struct ServeConfig {
     pub idle_timeout_s: f64,
     /// What drives the twins: chosen per hob from what arrives, or fixed.
     pub input: InputChoice,
+    /// Doneness forecasts every this many seconds of a hob's time; `None`: the scene's
+    /// `doneness.forecast_interval_s` (5 s); 0: none.
+    pub forecast_interval_s: Option<f64>,
 }
 
 impl ServeConfig {
@@ -216,6 +219,7 @@ pub async fn run(
         input: config.input,
         step_s: config.step_s,
         models: ModelCache::default(),
+        forecast_interval_s: config.forecast_interval_s,
     };
     let mut twins: BTreeMap<String, HobTwin> = BTreeMap::new();
     let mut report = ServeReport::default();
@@ -497,6 +501,12 @@ pub fn prediction_payloads(step: &DriverStep) -> Vec<(&'static str, Vec<u8>)> {
             top_c: o.top_c,
         }),
     )];
+    if let Some(report) = &step.doneness {
+        out.push((
+            "doneness",
+            json(&crate::payload::Doneness::new(report, step.source_time_s)),
+        ));
+    }
     if o.weight_loss_pct.is_finite() {
         out.push((
             "weight_loss",

@@ -10,8 +10,10 @@ use crate::energy::{EnergyBalance, WaterBalance};
 use crate::scene::Scene;
 use crate::twin::{Inputs, NodeSample, Twin, TwinError};
 
-/// The CSV columns, in order (Sect. 3.5–3.7 outputs; NaN where a field is not modelled yet).
-pub const CSV_COLUMNS: [&str; 15] = [
+/// The CSV columns, in order (Sect. 3.5–3.7 outputs; NaN where a field is not modelled yet), then
+/// doneness (issue #7): the forecast's columns are NaN where no forecast was made and `inf` where
+/// it found the event not reachable within its horizon.
+pub const CSV_COLUMNS: [&str; 30] = [
     "t_s",
     "pan_sensor_c",
     "power_w",
@@ -27,6 +29,21 @@ pub const CSV_COLUMNS: [&str; 15] = [
     "moisture_lower_pct",
     "moisture_center_pct",
     "moisture_upper_pct",
+    "cold_spot_c",
+    "cold_spot_z_m",
+    "percent_to_target_pct",
+    "log_reduction",
+    "seconds_above_threshold_s",
+    "browning_first_side_s",
+    "browning_second_side_s",
+    "water_retained_pct",
+    "energy_supplied_j",
+    "core_target_at_s",
+    "core_target_earliest_s",
+    "core_target_latest_s",
+    "cold_spot_target_at_s",
+    "cold_spot_target_earliest_s",
+    "cold_spot_target_latest_s",
 ];
 
 /// One output row.
@@ -50,6 +67,23 @@ pub struct Row {
     pub moisture_lower_pct: f64,
     pub moisture_center_pct: f64,
     pub moisture_upper_pct: f64,
+    /// Doneness now ([`crate::doneness::DonenessNow`]); NaN before it is known.
+    pub cold_spot_c: f64,
+    pub cold_spot_z_m: f64,
+    pub percent_to_target_pct: f64,
+    pub log_reduction: f64,
+    pub seconds_above_threshold_s: f64,
+    pub browning_first_side_s: f64,
+    pub browning_second_side_s: f64,
+    pub water_retained_pct: f64,
+    pub energy_supplied_j: f64,
+    /// The latest forecast (s since placement): NaN without one, ∞ where not reachable.
+    pub core_target_at_s: f64,
+    pub core_target_earliest_s: f64,
+    pub core_target_latest_s: f64,
+    pub cold_spot_target_at_s: f64,
+    pub cold_spot_target_earliest_s: f64,
+    pub cold_spot_target_latest_s: f64,
 }
 
 impl Row {
@@ -74,11 +108,62 @@ impl Row {
             moisture_lower_pct: o.moisture_lower_pct,
             moisture_center_pct: o.moisture_center_pct,
             moisture_upper_pct: o.moisture_upper_pct,
+            cold_spot_c: f64::NAN,
+            cold_spot_z_m: f64::NAN,
+            percent_to_target_pct: f64::NAN,
+            log_reduction: f64::NAN,
+            seconds_above_threshold_s: f64::NAN,
+            browning_first_side_s: f64::NAN,
+            browning_second_side_s: f64::NAN,
+            water_retained_pct: f64::NAN,
+            energy_supplied_j: f64::NAN,
+            core_target_at_s: f64::NAN,
+            core_target_earliest_s: f64::NAN,
+            core_target_latest_s: f64::NAN,
+            cold_spot_target_at_s: f64::NAN,
+            cold_spot_target_earliest_s: f64::NAN,
+            cold_spot_target_latest_s: f64::NAN,
+        }
+    }
+
+    /// The row with doneness now and the latest forecast filled in.
+    pub fn with_doneness(
+        mut self,
+        now: &crate::doneness::DonenessNow,
+        forecast: Option<&crate::doneness::Forecast>,
+    ) -> Row {
+        self.cold_spot_c = now.cold_spot_c;
+        self.cold_spot_z_m = now.cold_spot_z_m;
+        self.percent_to_target_pct = now.percent_to_target;
+        self.log_reduction = now.log_reduction;
+        self.seconds_above_threshold_s = now.seconds_above_threshold_s;
+        self.browning_first_side_s = now.browning_first_side_s;
+        self.browning_second_side_s = now.browning_second_side_s;
+        self.water_retained_pct = now.water_retained_pct;
+        self.energy_supplied_j = now.energy_supplied_j;
+        if let Some(f) = forecast {
+            let time = |t: Option<f64>| t.unwrap_or(f64::INFINITY);
+            self.core_target_at_s = time(f.core.at_s);
+            self.core_target_earliest_s = time(f.core.earliest_s);
+            self.core_target_latest_s = time(f.core.latest_s);
+            self.cold_spot_target_at_s = time(f.cold_spot.at_s);
+            self.cold_spot_target_earliest_s = time(f.cold_spot.earliest_s);
+            self.cold_spot_target_latest_s = time(f.cold_spot.latest_s);
+        }
+        self
+    }
+
+    /// The row of a driver step (outputs and, for a placed product, doneness).
+    pub fn from_step(step: &crate::driver::DriverStep) -> Row {
+        let row = Row::from_outputs(&step.outputs);
+        match &step.doneness {
+            Some(d) => row.with_doneness(&d.now, d.forecast.as_ref()),
+            None => row,
         }
     }
 
     /// The values in [`CSV_COLUMNS`] order.
-    pub fn values(&self) -> [f64; 15] {
+    pub fn values(&self) -> [f64; 30] {
         [
             self.t_s,
             self.pan_sensor_c,
@@ -95,6 +180,21 @@ impl Row {
             self.moisture_lower_pct,
             self.moisture_center_pct,
             self.moisture_upper_pct,
+            self.cold_spot_c,
+            self.cold_spot_z_m,
+            self.percent_to_target_pct,
+            self.log_reduction,
+            self.seconds_above_threshold_s,
+            self.browning_first_side_s,
+            self.browning_second_side_s,
+            self.water_retained_pct,
+            self.energy_supplied_j,
+            self.core_target_at_s,
+            self.core_target_earliest_s,
+            self.core_target_latest_s,
+            self.cold_spot_target_at_s,
+            self.cold_spot_target_earliest_s,
+            self.cold_spot_target_latest_s,
         ]
     }
 }
@@ -124,7 +224,17 @@ pub struct Simulation {
 
 /// Runs `scene` from switch-on to `duration_s` after placement. `progress` is called with the
 /// fraction done after each row.
-pub fn simulate(scene: &Scene, mut progress: impl FnMut(f64)) -> Result<Simulation, TwinError> {
+pub fn simulate(scene: &Scene, progress: impl FnMut(f64)) -> Result<Simulation, TwinError> {
+    simulate_with_forecasts(scene, None, progress)
+}
+
+/// [`simulate`], with a doneness forecast at the output rows every `forecast_interval_s` of
+/// cooking (none: the forecast columns stay NaN).
+pub fn simulate_with_forecasts(
+    scene: &Scene,
+    forecast_interval_s: Option<f64>,
+    mut progress: impl FnMut(f64),
+) -> Result<Simulation, TwinError> {
     let start = Instant::now();
     let mut twin = Twin::new(scene.clone())?;
     twin.preheat_and_place()?;
@@ -132,18 +242,33 @@ pub fn simulate(scene: &Scene, mut progress: impl FnMut(f64)) -> Result<Simulati
     let interval = scene.output_interval_s;
     let count = (scene.duration_s / interval + 1e-9).floor() as usize;
     let mut rows = Vec::with_capacity(count + 2);
-    rows.push(Row::from_twin(&twin));
+    let mut tracker = crate::doneness::DonenessTracker::new(&scene.doneness, &twin);
     let inputs = Inputs::default();
+    let mut forecast = None;
+    let mut forecast_at = f64::NEG_INFINITY;
+    let mut row = |twin: &Twin, tracker: &mut crate::doneness::DonenessTracker| -> Result<Row, TwinError> {
+        let Some(now) = tracker.update(twin) else {
+            return Ok(Row::from_twin(twin));
+        };
+        if let Some(every) = forecast_interval_s.filter(|e| *e > 0.0) {
+            if now.time_s - forecast_at >= every - 1e-9 {
+                forecast = Some(crate::doneness::forecast(twin, tracker, &inputs)?);
+                forecast_at = now.time_s;
+            }
+        }
+        Ok(Row::from_twin(twin).with_doneness(&now, forecast.as_ref()))
+    };
+    rows.push(row(&twin, &mut tracker)?);
     for k in 1..=count {
         let target = k as f64 * interval;
         twin.step(target - twin.outputs().time_s, &inputs)?;
-        rows.push(Row::from_twin(&twin));
+        rows.push(row(&twin, &mut tracker)?);
         progress(target / scene.duration_s);
     }
     let last = twin.outputs().time_s;
     if scene.duration_s - last > 1e-9 * scene.duration_s {
         twin.step(scene.duration_s - last, &inputs)?;
-        rows.push(Row::from_twin(&twin));
+        rows.push(row(&twin, &mut tracker)?);
     }
     let stats = twin.state().stats;
     Ok(Simulation {
@@ -274,6 +399,8 @@ pub fn write_csv(rows: &[Row], out: &mut impl Write) -> std::io::Result<()> {
 fn format_number(v: f64) -> String {
     if v.is_nan() {
         "NaN".into()
+    } else if v.is_infinite() {
+        if v > 0.0 { "inf" } else { "-inf" }.into()
     } else {
         format!("{v:.6}")
     }

@@ -23,9 +23,10 @@ use crate::material::{water, water_enthalpy, Material, ZERO_CELSIUS_K};
 use crate::mechanics::{
     pulled_back_diagonal, MechanicsError, NewtonSettings, Shape, ShearModulus, SolidLaw, SolidModel, SolidWork,
 };
-use crate::mesh::{with_midpoints, Body, FaceKind, Geometry, Mesh, PanGeometry};
+use crate::mesh::{mirror_projection, with_midpoints, Body, FaceKind, Geometry, Mesh, PanGeometry};
 use crate::moisture::{
-    link_flux, saturated_vapour_density, smooth_ramp, water_outflow_face, BoilingLaw, MoistureLaw, WaterGrid, WaterLink,
+    link_flux, mirror_cells, saturated_vapour_density, smooth_ramp, water_outflow_face, BoilingLaw, MoistureLaw,
+    WaterGrid, WaterLink,
 };
 use crate::quadrature::{tensor_points, GAUSS_3};
 use crate::scene::{Coupling, Integrator, PanConfig, Scene};
@@ -62,6 +63,8 @@ pub enum TwinError {
     InvalidInput(String),
     #[error("the product is already placed")]
     AlreadyPlaced,
+    #[error("the product is not on the pan: cannot {0}")]
+    NotOnPan(&'static str),
 }
 
 /// Measured or emulated inputs, held constant over a step.
@@ -157,6 +160,14 @@ pub struct SolverStats {
 /// A factorisation is reused while each Newton update is at most this fraction of the previous.
 const JACOBIAN_REUSE_CONTRACTION: f64 = 0.2;
 
+/// A look-ahead ([`Twin::look_ahead`]) converges Newton this many times more loosely (0.01 K by
+/// default): a forecast's times move by far less than its range (docs/model.md).
+const LOOK_AHEAD_TOLERANCE_FACTOR: f64 = 100.0;
+
+/// A look-ahead updates the shrinkage at most this often (s): the shape changes slowly, and
+/// holding it for the whole horizon would slow the heating (the product thins as it shrinks).
+const LOOK_AHEAD_MECHANICS_INTERVAL_S: f64 = 60.0;
+
 /// Iterations a step may take on an earlier step's factorisation before it factorises its own.
 const MAX_STALE_ITERATIONS: usize = 6;
 
@@ -180,6 +191,13 @@ impl PointProbe {
     fn value(&self, field: &[f64]) -> f64 {
         self.nodes.iter().zip(&self.shape).map(|(&n, &s)| s * field[n]).sum()
     }
+}
+
+/// Points of the product's centre line (see [`Twin::centre_line`]).
+#[derive(Debug, Clone)]
+pub struct CentreLine {
+    /// (reference height z (m), interpolation there).
+    probes: Vec<(f64, PointProbe)>,
 }
 
 /// The hob's part of the model.
@@ -230,9 +248,19 @@ pub struct Model {
     pan_bottom_h_w_m2k: f64,
     hc_w_m2k: f64,
     core: PointProbe,
+    /// The core probe 1 mm below and above its position (the paper's ±1 mm, Sect. 5.2.1).
+    core_band: [PointProbe; 2],
     z2mm: PointProbe,
+    /// Turning the product over: each product node's value after a flip, as weights on the
+    /// product nodes (local indices) of the Q9 field at its mirror point (r, H − z). On a mesh
+    /// symmetric about mid-height it is a permutation.
+    flip_weights: Vec<Remap>,
+    /// The same for the water's control volumes: overlap averages, conservative and positive.
+    flip_cell_weights: Vec<Remap>,
     /// (node, weight) with Σ weight = 1: the area-weighted mean of the top face.
     top_weights: Vec<(usize, f64)>,
+    /// The same for the product's bottom face (the contact).
+    bottom_weights: Vec<(usize, f64)>,
     unknowns: usize,
     /// Present when the coupled system is solved by a converged splitting.
     splitting: Option<Splitting>,
@@ -707,7 +735,10 @@ impl Model {
             }
         };
         let core = probe(0.0, scene.core_probe_height_m());
+        let height = scene.product.height_m;
+        let core_band = [-1e-3, 1e-3].map(|dz| probe(0.0, (scene.core_probe_height_m() + dz).clamp(0.0, height)));
         let z2mm = probe(0.0, scene.probes.near_contact_height_m);
+        let (flip_weights, flip_cell_weights) = flip_weights(&mesh);
         let mut top = vec![0.0; n];
         for f in mesh.faces.iter().filter(|f| f.kind == FaceKind::ProductTop) {
             let coords = mesh.edge_coords(&f.nodes);
@@ -725,6 +756,24 @@ impl Model {
             .enumerate()
             .filter(|(_, w)| **w != 0.0)
             .map(|(i, w)| (i, w / top_area))
+            .collect();
+        let mut bottom = vec![0.0; n];
+        for c in &mesh.contact {
+            let coords = mesh.edge_coords(&c.product);
+            for (&s, &w) in GAUSS_3.points.iter().zip(GAUSS_3.weights) {
+                let p = edge_point(&coords, s);
+                let da = axisymmetric_measure(p.r, p.length_jacobian, w);
+                for a in 0..3 {
+                    bottom[c.product[a]] += p.shape[a] * da;
+                }
+            }
+        }
+        let bottom_area: f64 = bottom.iter().sum();
+        let bottom_weights = bottom
+            .iter()
+            .enumerate()
+            .filter(|(_, w)| **w != 0.0)
+            .map(|(i, w)| (i, w / bottom_area))
             .collect();
 
         let splitting = match (&scene.moisture, scene.time.coupling) {
@@ -800,8 +849,12 @@ impl Model {
             pan_bottom_h_w_m2k: scene.air.pan_bottom_h_w_m2k.unwrap_or(scene.air.h_w_m2k),
             hc_w_m2k: scene.contact.conductance_w_m2k,
             core,
+            core_band,
             z2mm,
+            flip_weights,
+            flip_cell_weights,
             top_weights,
+            bottom_weights,
             pattern,
             mesh,
             scene,
@@ -905,6 +958,16 @@ pub struct TwinState {
     pub clock_s: f64,
     /// Clock time at which the product was placed (s).
     pub placed_at_s: Option<f64>,
+    /// Clock time at which the product came off the pan to rest (s): convection on every face.
+    pub removed_at_s: Option<f64>,
+    /// Times the product was turned over.
+    pub flips: usize,
+    /// Multiplies the contact conductance H_c (Eq. 24): 1, or a forecast's perturbation.
+    contact_conductance_factor: f64,
+    /// A look-ahead steps up to this (s) (see [`Twin::look_ahead`]).
+    look_ahead_max_step_s: Option<f64>,
+    /// A look-ahead whose shape is imposed from outside ([`Twin::impose_displacement`]).
+    look_ahead_holds_shape: bool,
     /// The unknowns: nodal temperatures (K) of every node, then, with the moisture model, the
     /// water concentration c_w (kg/m³) of every product node.
     pub unknowns: Vec<f64>,
@@ -1046,6 +1109,11 @@ impl Twin {
         let state = TwinState {
             clock_s: 0.0,
             placed_at_s: None,
+            removed_at_s: None,
+            flips: 0,
+            contact_conductance_factor: 1.0,
+            look_ahead_max_step_s: None,
+            look_ahead_holds_shape: false,
             previous_unknowns: unknowns.clone(),
             unknowns,
             target_k,
@@ -1107,6 +1175,23 @@ impl Twin {
         }
     }
 
+    /// A twin of this model continuing from `state` (e.g. a copy of another twin's, kept for
+    /// later): its Newton matrix is assembled afresh.
+    pub fn with_state(&self, state: TwinState) -> Result<Twin, TwinError> {
+        if state.unknowns.len() != self.model.unknowns() {
+            return Err(TwinError::InvalidInput(format!(
+                "a state of {} unknowns for a model of {}",
+                state.unknowns.len(),
+                self.model.unknowns()
+            )));
+        }
+        Ok(Twin {
+            model: self.model.clone(),
+            state,
+            work: Workspace::new(&self.model),
+        })
+    }
+
     pub fn model(&self) -> &Arc<Model> {
         &self.model
     }
@@ -1130,6 +1215,232 @@ impl Twin {
         // Rates at the placement instant (contact now active) for Crank–Nicolson's explicit half.
         self.evaluate_current()?;
         Ok(())
+    }
+
+    /// Turns the product over (a `flipped` event): the top face goes onto the pan. In material
+    /// coordinates the point (r, z) goes to (r, H − z), so temperature, water and the vapour
+    /// history are mirrored through the Q9 fields (a permutation on a mesh symmetric about
+    /// mid-height; otherwise an interpolation whose enthalpy and water change is booked in the
+    /// ledger as `remap_*`), the shrinkage mechanics finds the new equilibrium with the new bottom
+    /// on the pan, and the time integration restarts. On an error the twin is unchanged.
+    pub fn flip_product(&mut self) -> Result<(), TwinError> {
+        if self.state.placed_at_s.is_none() || self.state.removed_at_s.is_some() {
+            return Err(TwinError::NotOnPan("turn it over"));
+        }
+        let mut next = self.fork();
+        next.mirror_product()?;
+        *self = next;
+        Ok(())
+    }
+
+    fn mirror_product(&mut self) -> Result<(), TwinError> {
+        let model = self.model.clone();
+        let first = model.mesh.product_nodes.start;
+        let count = model.mesh.product_nodes.len();
+        let (_, product_before_j) = stored_enthalpy(&model, &self.state.moment);
+        let water_before_kg = water_mass(&model, &self.state.moment);
+        let apply = |weights: &[Vec<(usize, f64)>], values: &[f64]| -> Vec<f64> {
+            weights
+                .iter()
+                .map(|w| w.iter().map(|&(k, a)| a * values[k]).sum())
+                .collect()
+        };
+        let mirror = |values: &[f64]| apply(&model.flip_weights, values);
+        let mirror_cells = |values: &[f64]| apply(&model.flip_cell_weights, values);
+        let s = &mut self.state;
+        let t = mirror(&s.unknowns[first..first + count]);
+        s.unknowns[first..first + count].copy_from_slice(&t);
+        if let Some(m) = &model.moisture {
+            let off = m.water_dof_offset;
+            let c = mirror_cells(&s.unknowns[off..off + count]);
+            s.unknowns[off..off + count].copy_from_slice(&c);
+            s.vaporised_kg_m3 = mirror_cells(&s.vaporised_kg_m3);
+        }
+        s.previous_unknowns.copy_from_slice(&s.unknowns);
+        if let Some(sp) = &model.solid {
+            // Start from the mirrored shape, its new bottom (the old top) lowered onto the pan.
+            let u = &s.displacement_m;
+            let ur: Vec<f64> = mirror(&u.iter().step_by(2).copied().collect::<Vec<_>>());
+            let uz: Vec<f64> = mirror(&u.iter().skip(1).step_by(2).copied().collect::<Vec<_>>());
+            let axis_bottom = (0..count)
+                .find(|&p| model.mesh.nodes[first + p] == [0.0, 0.0])
+                .expect("the product has a node at the origin");
+            let drop = uz[axis_bottom];
+            let tol = 1e-12 * model.scene.product.height_m;
+            for p in 0..count {
+                s.displacement_m[2 * p] = ur[p];
+                s.displacement_m[2 * p + 1] = if model.mesh.nodes[first + p][1].abs() <= tol {
+                    0.0
+                } else {
+                    drop - uz[p]
+                };
+            }
+            s.solid_growth = mirror(&s.solid_growth);
+            s.previous_displacement_m.clear();
+            s.previous_mechanics_interval_s = 0.0;
+            if self.update_mechanics().is_err() {
+                // From the undeformed body instead, by continuation of the growth.
+                let s = &mut self.state;
+                s.displacement_m.iter_mut().for_each(|u| *u = 0.0);
+                s.solid_growth = vec![1.0; sp.model.displacement_len() / 2];
+                self.update_mechanics()?;
+            }
+        }
+        self.restart_after_event()?;
+        let s = &mut self.state;
+        let (_, product_after_j) = stored_enthalpy(&model, &s.moment);
+        s.ledger.remap_j += product_after_j - product_before_j;
+        if model.moisture.is_some() {
+            s.ledger.remap_kg += water_mass(&model, &s.moment) - water_before_kg;
+        }
+        s.flips += 1;
+        Ok(())
+    }
+
+    /// Takes the product off the pan (a `removed` event) to rest on a plate: from now on every
+    /// face of it exchanges heat with the room by convection (no contact, no contact
+    /// evaporation), and the pan, if simulated, goes on empty. Its cold spot keeps warming while
+    /// heat stored near the crust spreads inward (carry-over).
+    pub fn remove_product(&mut self) -> Result<(), TwinError> {
+        if self.state.placed_at_s.is_none() || self.state.removed_at_s.is_some() {
+            return Err(TwinError::NotOnPan("take it off the pan"));
+        }
+        self.state.removed_at_s = Some(self.state.clock_s);
+        self.restart_after_event()
+    }
+
+    /// The boundary changed at once: the step size and the multistep history restart, and the
+    /// Newton matrix is assembled afresh.
+    fn restart_after_event(&mut self) -> Result<(), TwinError> {
+        self.work.factored_for = None;
+        self.work.need_jacobian = true;
+        self.evaluate_current()?;
+        let s = &mut self.state;
+        s.previous_moment.copy_from_slice(&s.moment);
+        s.steps_since_restart = 0;
+        s.next_step_s = self.model.scene.time.first_step_s;
+        Ok(())
+    }
+
+    /// The product rests off the pan.
+    pub fn resting(&self) -> bool {
+        self.state.removed_at_s.is_some()
+    }
+
+    /// Makes this twin (a fork) a cheap look-ahead: steps up to `max_step_s`, Newton converged
+    /// 100× more loosely, the shrinkage updated every 60 s at most (docs/model.md, "forecast").
+    pub fn look_ahead(&mut self, max_step_s: f64) {
+        self.state.look_ahead_max_step_s = Some(max_step_s);
+    }
+
+    /// Makes a look-ahead hold its shape until [`Twin::impose_displacement`] moves it: an
+    /// ensemble member that follows the nominal member's shrinkage instead of solving its own.
+    pub fn hold_shape(&mut self) {
+        self.state.look_ahead_holds_shape = true;
+    }
+
+    /// Sets the product's displacement (m, as [`TwinState::displacement_m`]), e.g. another
+    /// look-ahead's at the same time; its length must match.
+    pub fn impose_displacement(&mut self, displacement_m: &[f64]) -> Result<(), TwinError> {
+        if displacement_m.len() != self.state.displacement_m.len() {
+            return Err(TwinError::InvalidInput(format!(
+                "expected {} displacement components, got {}",
+                self.state.displacement_m.len(),
+                displacement_m.len()
+            )));
+        }
+        self.state.displacement_m.copy_from_slice(displacement_m);
+        self.settle_shape();
+        Ok(())
+    }
+
+    /// Scales the contact conductance H_c (Eq. 24) from now on, e.g. for a forecast's range.
+    pub fn set_contact_conductance_factor(&mut self, factor: f64) {
+        self.state.contact_conductance_factor = factor;
+        self.work.factored_for = None;
+    }
+
+    /// Points of the product's centre line r = 0 in material coordinates, from `skin_m` above the
+    /// bottom to `skin_m` below the top (reference configuration), `points` of them evenly spaced:
+    /// where doneness looks for the cold spot (docs/model.md, "cold spot").
+    pub fn centre_line(&self, skin_m: f64, points: usize) -> CentreLine {
+        let mesh = &self.model.mesh;
+        let height = self.model.scene.product.height_m;
+        let skin = skin_m.clamp(0.0, 0.5 * height);
+        let n = points.max(2);
+        let probes = (0..n)
+            .map(|k| {
+                let z = skin + (height - 2.0 * skin) * k as f64 / (n - 1) as f64;
+                let (e, xi, eta) = mesh
+                    .product_block
+                    .locate(0.0, z)
+                    .expect("the centre line is in the product");
+                (
+                    z,
+                    PointProbe {
+                        nodes: mesh.elements[e],
+                        shape: q9_shape(xi, eta),
+                    },
+                )
+            })
+            .collect();
+        CentreLine { probes }
+    }
+
+    /// Temperature (°C) and current position (m) of each point of `line`.
+    pub fn centre_line_temperatures<'a>(&'a self, line: &'a CentreLine) -> impl Iterator<Item = (f64, [f64; 2])> + 'a {
+        let first = self.model.mesh.product_nodes.start;
+        let u = &self.state.displacement_m;
+        line.probes.iter().map(move |(z, probe)| {
+            let t = probe.value(&self.state.unknowns) - ZERO_CELSIUS_K;
+            let uz = if u.is_empty() {
+                0.0
+            } else {
+                probe
+                    .nodes
+                    .iter()
+                    .zip(&probe.shape)
+                    .map(|(&n, &s)| s * u[2 * (n - first) + 1])
+                    .sum()
+            };
+            (t, [0.0, z + uz])
+        })
+    }
+
+    /// The mean temperature of the product's face on the pan (°C) (of its bottom while resting).
+    pub fn contact_face_c(&self) -> f64 {
+        self.model
+            .bottom_weights
+            .iter()
+            .map(|&(n, w)| w * self.state.unknowns[n])
+            .sum::<f64>()
+            - ZERO_CELSIUS_K
+    }
+
+    /// Energy since placement (J): supplied (the hob's electrical energy with a simulated hob,
+    /// else the heat the measured pan gave through the contact) and absorbed by the product.
+    pub fn energy_since_placement(&self) -> (f64, f64) {
+        let s = &self.state;
+        if s.placed_at_s.is_none() {
+            return (0.0, 0.0);
+        }
+        let (l, p) = (&s.ledger, &s.ledger_at_placement);
+        let supplied = if self.model.hob.is_some() {
+            l.hob_j - p.hob_j
+        } else {
+            l.prescribed_contact_j - p.prescribed_contact_j
+        };
+        let (_, product_j) = stored_enthalpy(&self.model, &s.moment);
+        (supplied, product_j - s.product_enthalpy_at_placement_j)
+    }
+
+    /// The core temperature 1 mm below and above the probe's position (°C): the paper's
+    /// uncertainty of the thermocouple's position (Sect. 5.2.1).
+    pub fn core_band_c(&self) -> [f64; 2] {
+        self.model
+            .core_band
+            .each_ref()
+            .map(|p| p.value(&self.state.unknowns) - ZERO_CELSIUS_K)
     }
 
     /// Runs the scene's preheat of the empty pan with the control law, then places the product.
@@ -1183,13 +1494,14 @@ impl Twin {
         }
         let model = self.model.clone();
         let time = &model.scene.time;
+        let max_step_s = self.state.look_ahead_max_step_s.unwrap_or(time.max_step_s);
         let mut remaining = dt_s;
         while remaining > 1e-12 * dt_s {
             // Equal pieces near the desired step (rounded to the nearest count, so that a call of
             // 1 s does not lock into two steps of 0.5 s), within the largest step and within
             // BDF2's variable-step zero-stability (ratio < 1 + √2; kept ≤ 2).
             let mut pieces = (remaining / self.state.next_step_s).round().max(1.0);
-            pieces = pieces.max((remaining / time.max_step_s - 1e-9).ceil());
+            pieces = pieces.max((remaining / max_step_s - 1e-9).ceil());
             if self.state.steps_since_restart > 0 {
                 pieces = pieces.max((remaining / (MAX_STEP_RATIO * self.state.last_step_s) - 1e-9).ceil());
             }
@@ -1197,16 +1509,32 @@ impl Twin {
             match self.substep(h, inputs) {
                 Ok(()) => {
                     remaining -= h;
-                    self.state.next_step_s = (h * time.step_growth).min(time.max_step_s);
+                    self.state.next_step_s = (h * time.step_growth).min(max_step_s);
                     // The quasi-static solid follows every `update_interval_s` of simulated time.
                     let interval = model
                         .scene
                         .mechanics
                         .as_ref()
                         .map_or(f64::INFINITY, |m| m.update_interval_s);
+                    let interval = if self.state.look_ahead_max_step_s.is_some() {
+                        interval.max(LOOK_AHEAD_MECHANICS_INTERVAL_S)
+                    } else {
+                        interval
+                    };
                     let since = self.state.clock_s - self.state.mechanics_clock_s;
-                    if self.state.placed_at_s.is_some() && since >= interval * (1.0 - 1e-9) {
-                        self.update_mechanics()?;
+                    let held = self.state.look_ahead_holds_shape;
+                    if !held && self.state.placed_at_s.is_some() && since >= interval * (1.0 - 1e-9) {
+                        if self.state.look_ahead_max_step_s.is_none() {
+                            self.update_mechanics()?;
+                        } else {
+                            // A look-ahead whose shrinkage fails to converge keeps its shape.
+                            let held = self.state.displacement_m.clone();
+                            if let Err(e) = self.update_mechanics() {
+                                tracing::debug!("look-ahead keeps its shape: {e}");
+                                self.state.displacement_m = held;
+                                self.state.mechanics_clock_s = self.state.clock_s;
+                            }
+                        }
                     }
                 }
                 // A step Newton cannot converge is retried 4× shorter, down to a floor.
@@ -1263,6 +1591,12 @@ impl Twin {
             .as_ref()
             .map_or(1.0, |m| time.newton_tolerance_k / m.tolerance_kg_m3);
 
+        // A look-ahead needs times to a fraction of a step, not the last 0.1 mK.
+        let tolerance_k = if s.look_ahead_max_step_s.is_some() {
+            LOOK_AHEAD_TOLERANCE_FACTOR * time.newton_tolerance_k
+        } else {
+            time.newton_tolerance_k
+        };
         let mut temps = std::mem::take(&mut self.work.candidate);
         let mut last_update = f64::INFINITY;
         let mut previous_update = f64::INFINITY;
@@ -1280,7 +1614,7 @@ impl Twin {
             // is kept while every update shrinks fast. Decided before the assembly, which then
             // skips the matrix when it is not needed.
             let contracting = last_update <= JACOBIAN_REUSE_CONTRACTION * previous_update
-                && last_update <= 100.0 * time.newton_tolerance_k
+                && last_update <= 100.0 * tolerance_k
                 && iterations < 4;
             let stale_contracting = stale
                 && last_update <= JACOBIAN_REUSE_CONTRACTION * previous_update
@@ -1290,7 +1624,7 @@ impl Twin {
                 Ok(r) => r,
                 Err(e) => break Err(e),
             };
-            if iterations > 0 && last_update <= time.newton_tolerance_k {
+            if iterations > 0 && last_update <= tolerance_k {
                 break Ok(rates);
             }
             if iterations >= time.max_newton_iterations || !last_update.is_finite() && iterations > 0 {
@@ -1299,7 +1633,7 @@ impl Twin {
                     step_s: h,
                     iterations,
                     update_k: last_update,
-                    tolerance_k: time.newton_tolerance_k,
+                    tolerance_k,
                     location: model.describe_unknown(worst),
                 });
             }
@@ -1460,9 +1794,19 @@ impl Twin {
                 *u += ratio * (*u - prev);
             }
         }
+        // A look-ahead's shape to 10 µm, and a hard solve given up sooner (it keeps its shape).
+        let settings = if s.look_ahead_max_step_s.is_some() {
+            NewtonSettings {
+                tolerance_m: 10.0 * sp.settings.tolerance_m,
+                max_iterations: sp.settings.max_iterations.min(10),
+                ..sp.settings
+            }
+        } else {
+            sp.settings
+        };
         let solve = |u: &mut [f64], work: &mut SolidWork| {
             sp.model
-                .solve_continued(&sp.law, &s.solid_growth, &growth, &temperature_k, u, work, sp.settings)
+                .solve_continued(&sp.law, &s.solid_growth, &growth, &temperature_k, u, work, settings)
         };
         let mut solved = solve(&mut s.displacement_m, work);
         if solved.is_err() && extrapolated {
@@ -1480,6 +1824,17 @@ impl Twin {
         s.stats.mechanics_indefinite += report.indefinite_tangents;
         s.stats.mechanics_factorizations += report.factorizations;
         s.solid_growth = growth;
+        self.settle_shape();
+        Ok(())
+    }
+
+    /// The shape, and the positions and pull-backs transport sees, from the displacement now.
+    fn settle_shape(&mut self) {
+        let Some(sp) = &self.model.solid else {
+            return;
+        };
+        let mesh = &self.model.mesh;
+        let s = &mut self.state;
         s.shape = Some(sp.model.shape(mesh, &s.displacement_m));
         s.mechanics_clock_s = s.clock_s;
         if sp.deformed_transport {
@@ -1497,7 +1852,6 @@ impl Twin {
                     .collect();
             }
         }
-        Ok(())
     }
 
     /// Evaluates the moments M(T), flux F(T) and heat rates at the current temperatures.
@@ -1689,6 +2043,53 @@ impl Twin {
     }
 }
 
+/// One product node's new value as (product node, weight) pairs of old values.
+type Remap = Vec<(usize, f64)>;
+
+/// Each product node's value after a flip as weights on the product nodes (local indices): the
+/// conservative mirror projection along z ([`mirror_projection`]) on the node's own column (the
+/// radial breaks do not change).
+fn flip_weights(mesh: &Mesh) -> (Vec<Remap>, Vec<Remap>) {
+    let first = mesh.product_nodes.start;
+    let z_nodes = with_midpoints(&mesh.product_block.z_breaks);
+    let projection = mirror_projection(&mesh.product_block.z_breaks);
+    let tol = 1e-9 * z_nodes.last().copied().unwrap_or(1.0);
+    let level = |z: f64| {
+        z_nodes
+            .iter()
+            .position(|&zn| (zn - z).abs() <= tol)
+            .expect("product nodes lie on the block's levels")
+    };
+    let mut column: std::collections::HashMap<(u64, usize), usize> = std::collections::HashMap::new();
+    for node in mesh.product_nodes.clone() {
+        let [r, z] = mesh.nodes[node];
+        column.insert((r.to_bits(), level(z)), node - first);
+    }
+    let cells = mirror_cells(&z_nodes);
+    let weights = |node: usize, row: &mut dyn Iterator<Item = (usize, f64)>| -> Vec<(usize, f64)> {
+        let r = mesh.nodes[node][0];
+        row.filter(|(_, w)| w.abs() > 1e-14)
+            .map(|(j, w)| (column[&(r.to_bits(), j)], w))
+            .collect()
+    };
+    let nodal = mesh
+        .product_nodes
+        .clone()
+        .map(|node| {
+            weights(
+                node,
+                &mut projection[level(mesh.nodes[node][1])].iter().copied().enumerate(),
+            )
+        })
+        .collect();
+    let cell = mesh
+        .product_nodes
+        .clone()
+        .map(|node| weights(node, &mut cells[level(mesh.nodes[node][1])].iter().copied()))
+        .collect();
+    (nodal, cell)
+}
+
 /// Water in the product (kg): Σ of the water moments, or the initial content when it is fixed.
 fn water_mass(model: &Model, moment: &[f64]) -> f64 {
     match &model.moisture {
@@ -1726,6 +2127,9 @@ fn assemble(
     work.flux.fill(0.0);
     let mut rates = HeatRates::default();
     let placed = state.placed_at_s.is_some();
+    // Resting after removal: the product's faces stay free, its bottom faces the plate's air.
+    let on_pan = placed && state.removed_at_s.is_none();
+    let hc_w_m2k = model.hc_w_m2k * state.contact_conductance_factor;
     let exact = work.solver.kind() == LinearSolverKind::Lu;
     work.power_column_active = false;
 
@@ -1887,10 +2291,10 @@ fn assemble(
         match &model.contact_positions[c] {
             ContactPositions::Coupled { nodes, positions } => {
                 let pan_nodes = [nodes[0], nodes[1], nodes[2]];
-                if placed {
+                if on_pan {
                     let t_pan = pan_nodes.map(|n| temps[n]);
                     let t_prod = contact.product.map(|n| temps[n]);
-                    let terms = contact_face(&coords, &t_pan, &t_prod, model.hc_w_m2k);
+                    let terms = contact_face(&coords, &t_pan, &t_prod, hc_w_m2k);
                     scatter_vector(&mut work.flux, nodes, &terms.residual);
                     scatter_matrix(&mut work.values, positions, |i, j| theta * terms.jacobian[i][j]);
                     rates.contact_w += terms.total_w;
@@ -1902,20 +2306,36 @@ fn assemble(
                     let sub: [[usize; 3]; 3] = std::array::from_fn(|i| std::array::from_fn(|j| positions[i][j]));
                     scatter_matrix(&mut work.values, &sub, |i, j| theta * terms.jacobian[i][j]);
                     rates.pan_air_loss_w += terms.total_w;
+                    if placed {
+                        let product: [[usize; 3]; 3] =
+                            std::array::from_fn(|i| std::array::from_fn(|j| positions[3 + i][3 + j]));
+                        rest_on_plate(
+                            work,
+                            &coords,
+                            &contact.product,
+                            &product,
+                            temps,
+                            theta,
+                            model,
+                            &mut rates,
+                        );
+                    }
                 }
             }
             ContactPositions::Prescribed { nodes, positions } => {
-                if let (true, Some(pan_k)) = (placed, pan_k) {
+                if let (true, Some(pan_k)) = (on_pan, pan_k) {
                     let t_prod = nodes.map(|n| temps[n]);
-                    let terms = prescribed_contact_face(&coords, &t_prod, model.hc_w_m2k, pan_k);
+                    let terms = prescribed_contact_face(&coords, &t_prod, hc_w_m2k, pan_k);
                     scatter_vector(&mut work.flux, nodes, &terms.residual);
                     scatter_matrix(&mut work.values, positions, |i, j| theta * terms.jacobian[i][j]);
                     rates.prescribed_contact_w += terms.total_w;
                     rates.contact_w += terms.total_w;
+                } else if placed {
+                    rest_on_plate(work, &coords, nodes, positions, temps, theta, model, &mut rates);
                 }
             }
         }
-        if let (true, Some(law), Some(m)) = (placed, &model.evaporation, &model.moisture) {
+        if let (true, Some(law), Some(m)) = (on_pan, &model.evaporation, &model.moisture) {
             // Eqs. 25–26 as a mass flux q_evap s(c)/L that takes (L + h_w) per kg with it.
             let t_prod = contact.product.map(|n| temps[n]);
             let w_prod = contact.product.map(|n| model.water_at(temps, n));
@@ -1929,7 +2349,7 @@ fn assemble(
             record_vapour(work, &contact.product, mesh.product_nodes.start, &terms);
             rates.contact_evaporation_kg_s += terms.mass_kg_s;
             rates.evaporation_w += terms.energy_w;
-        } else if let (true, Some(law)) = (placed, &model.evaporation) {
+        } else if let (true, Some(law)) = (on_pan, &model.evaporation) {
             let t_prod = contact.product.map(|n| temps[n]);
             let terms = evaporation_face(&coords, &t_prod, law);
             scatter_vector(&mut work.flux, &contact.product, &terms.residual);
@@ -1970,6 +2390,26 @@ fn assemble(
         work.residual[i] = ch * work.moment[i] + theta * work.flux[i] + work.history[i];
     }
     Ok(rates)
+}
+
+/// A resting product's bottom face: free convection to the room (the plate is not modelled; its
+/// contact would only add to the loss).
+#[allow(clippy::too_many_arguments)] // the assembly's buffers, passed through
+fn rest_on_plate(
+    work: &mut Workspace,
+    coords: &[[f64; 2]; 3],
+    nodes: &[usize; 3],
+    positions: &[[usize; 3]; 3],
+    temps: &[f64],
+    theta: f64,
+    model: &Model,
+    rates: &mut HeatRates,
+) {
+    let t_f = nodes.map(|n| temps[n]);
+    let terms = convection_face(coords, &t_f, model.h_w_m2k, model.ambient_k);
+    scatter_vector(&mut work.flux, nodes, &terms.residual);
+    scatter_matrix(&mut work.values, positions, |i, j| theta * terms.jacobian[i][j]);
+    rates.product_air_loss_w += terms.total_w;
 }
 
 /// One outer iteration of the converged splitting. On return `work.residual` holds the update

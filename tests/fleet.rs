@@ -63,6 +63,8 @@ async fn two_shards_serve_four_hobs_and_survive_each_other() {
             shard,
             "--speed",
             "40",
+            "--forecast-interval",
+            "0",
             "--prefix",
             PREFIX,
         ])
@@ -107,6 +109,8 @@ async fn two_shards_serve_four_hobs_and_survive_each_other() {
                 target_c: None,
                 publish_pan: true,
                 seed: 1,
+                flip_at_s: Vec::new(),
+                rest_s: 0.0,
             };
             let session = session.clone();
             tokio::spawn(async move { emulator::run(&session, config, std::future::pending()).await })

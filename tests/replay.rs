@@ -14,7 +14,11 @@ use hobtwin::service::{InputChoice, ServeConfig};
 
 use common::{sample_session as sample, temp_path};
 
-fn serve_config(prefix: &str, speed: f64) -> ServeConfig {
+/// Forecasts of the round trip, live and offline: every 165 s of the hob's time (four per cook; a
+/// forecast holds the service up for about 0.4 s, and only the newest step of a tick is published).
+const FORECAST_INTERVAL_S: f64 = 165.0;
+
+fn serve_config(prefix: &str, speed: f64, forecast_interval_s: f64) -> ServeConfig {
     ServeConfig {
         prefix: prefix.into(),
         hobs: "*".into(),
@@ -25,6 +29,7 @@ fn serve_config(prefix: &str, speed: f64) -> ServeConfig {
         stale_after_s: 5.0,
         idle_timeout_s: 600.0,
         input: InputChoice::Auto,
+        forecast_interval_s: Some(forecast_interval_s),
     }
 }
 
@@ -39,10 +44,10 @@ fn time_of(data: &[u8]) -> f64 {
 /// prediction the twin published, the same bytes as `hobtwin simulate --replay --out` on the file.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn replay_twin_record_round_trip_matches_simulate_replay() {
-    let rate = 100.0;
+    let rate = 50.0;
     let (a, b) = common::session_pair().await;
     let prefix = "t-rt/";
-    let (stop_service, service) = common::spawn_service(a, serve_config(prefix, rate));
+    let (stop_service, service) = common::spawn_service(a, serve_config(prefix, rate, FORECAST_INTERVAL_S));
     let out = temp_path("round-trip.mcap");
     let (stop_recorder, stop_rx) = tokio::sync::oneshot::channel::<()>();
     let recorder_session = b.clone();
@@ -83,7 +88,9 @@ async fn replay_twin_record_round_trip_matches_simulate_replay() {
     let offline_path = temp_path("offline.mcap");
     let status = std::process::Command::new(env!("CARGO_BIN_EXE_hobtwin"))
         .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .args(["simulate", "--replay", "replay/burger-f2.mcap", "--out"])
+        .args(["simulate", "--replay", "replay/burger-f2.mcap", "--forecast-interval"])
+        .arg(FORECAST_INTERVAL_S.to_string())
+        .arg("--out")
         .arg(&offline_path)
         .env("RUST_LOG", "error")
         .status()
@@ -150,7 +157,7 @@ async fn a_looped_replay_resets_the_twins() {
     let (a, b) = common::session_pair().await;
     let prefix = "t-loop/";
     let cores = common::collect(&b, format!("{prefix}twin/burger-f2/core_temperature")).await;
-    let (stop_service, service) = common::spawn_service(a, serve_config(prefix, 100.0));
+    let (stop_service, service) = common::spawn_service(a, serve_config(prefix, 100.0, 0.0));
     tokio::time::sleep(Duration::from_millis(300)).await;
     let session_file = recording::read_recording(&sample("burger-f2.mcap")).unwrap();
     let (stop_replay, stop_rx) = tokio::sync::oneshot::channel::<()>();

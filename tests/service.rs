@@ -15,8 +15,12 @@ use common::{collect, session_pair, spawn_service};
 fn short_burger() -> hobtwin::scene::Scene {
     let mut scene = common::shipped("burger-f2.toml");
     scene.duration_s = 120.0;
+    scene.doneness.rest_s = REST_S;
     scene
 }
+
+/// The product rests this long after `removed` (s): the power-only emulator publishes as long.
+const REST_S: f64 = 20.0;
 
 fn serve_config(prefix: &str) -> ServeConfig {
     ServeConfig {
@@ -29,6 +33,7 @@ fn serve_config(prefix: &str) -> ServeConfig {
         stale_after_s: 5.0,
         idle_timeout_s: 600.0,
         input: hobtwin::service::InputChoice::Auto,
+        forecast_interval_s: Some(0.0),
     }
 }
 
@@ -55,6 +60,8 @@ async fn twin_follows_the_emulator_and_matches_an_offline_run() {
             target_c: None,
             publish_pan: true,
             seed: 1,
+            flip_at_s: Vec::new(),
+            rest_s: 0.0,
         },
         std::future::pending(),
     )
@@ -188,6 +195,7 @@ async fn power_only_hob_drives_a_simulated_pan() {
     let prefix = "t-power/";
     let cores = collect(&b, format!("{prefix}twin/h3/core_temperature")).await;
     let statuses = collect(&b, format!("{prefix}twin/h3/status")).await;
+    let doneness = collect(&b, format!("{prefix}twin/h3/doneness")).await;
     let mut config = serve_config(prefix);
     config.speed = 50.0;
     let (stop_tx, service) = spawn_service(a, config);
@@ -205,13 +213,16 @@ async fn power_only_hob_drives_a_simulated_pan() {
             target_c: None,
             publish_pan: false,
             seed: 1,
+            flip_at_s: Vec::new(),
+            rest_s: REST_S,
         },
         std::future::pending(),
     )
     .await
     .unwrap();
     tokio::time::sleep(Duration::from_millis(200)).await;
-    // The emulator ended with `removed`: the hob's twin is gone, and its liveliness token.
+    // The emulator ended with `removed` and the rest after it: the hob's twin is gone, and its
+    // liveliness token.
     let alive: Vec<_> = b
         .liveliness()
         .get(format!("{prefix}twin/h3/alive"))
@@ -256,6 +267,21 @@ async fn power_only_hob_drives_a_simulated_pan() {
         "preheating is reported as waiting"
     );
     assert!(running.iter().any(|s| s.health == "running"));
+    // Doneness while cooking, then resting, then the hob idle once the rest is over.
+    let states: Vec<String> = doneness
+        .lock()
+        .unwrap()
+        .iter()
+        .map(|(_, t)| {
+            serde_json::from_str::<serde_json::Value>(t).unwrap()["state"]
+                .as_str()
+                .unwrap()
+                .to_string()
+        })
+        .collect();
+    assert!(states.iter().any(|s| s == "heating" || s == "predicting"), "{states:?}");
+    assert!(states.iter().any(|s| s == "resting"), "{states:?}");
+    assert_eq!(states.last().map(String::as_str), Some("idle"), "{states:?}");
     a.close().await.unwrap();
     b.close().await.unwrap();
 }

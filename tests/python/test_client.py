@@ -40,7 +40,7 @@ def main():
     binary = sys.argv[1] if len(sys.argv) > 1 else "target/release/hobtwin"
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     serve = subprocess.Popen(
-        [binary, "serve", "--listen", endpoint, "--speed", "60", "--prefix", PREFIX],
+        [binary, "serve", "--listen", endpoint, "--speed", "60", "--forecast-interval", "60", "--prefix", PREFIX],
         stderr=subprocess.PIPE,
         text=True,
     )
@@ -83,6 +83,16 @@ def main():
         for topic in ["moisture", "weight_loss", "shrinkage", "status"]:
             assert latest(topic) is not None, f"nothing on twin/{HOB}/{topic}"
         assert latest("status")["health"] == "running", latest("status")
+        # Doneness from the field: a cold spot no warmer than the core, a forecast made at
+        # placement (one per minute of cooking here) whose core time lies ahead.
+        doneness = latest("doneness")
+        assert doneness is not None, f"nothing on twin/{HOB}/doneness"
+        assert doneness["state"] in ("heating", "predicting"), doneness
+        assert doneness["cold_spot_c"] <= doneness["core_c"] + 1e-9, doneness
+        assert 0.0 <= doneness["percent_to_target_pct"] <= 100.0, doneness
+        assert doneness["forecast_made_at_s"] is not None, doneness
+        assert doneness["core_target_at_s"] > doneness["time_s"], doneness
+        assert doneness["core_target_earliest_s"] <= doneness["core_target_at_s"], doneness
 
         # The full snapshot, fields included.
         replies = list(session.get(f"{PREFIX}twin/{HOB}/state"))

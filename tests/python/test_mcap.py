@@ -88,7 +88,8 @@ def main():
     try:
         time.sleep(1.0)
         serve = subprocess.Popen([binary, "serve", "--connect", endpoint, "--prefix", PREFIX,
-                                  "--speed", str(RATE), "--record", served], env=env)
+                                  "--speed", str(RATE), "--forecast-interval", "60", "--record", served],
+                                 env=env)
         processes.append(serve)
         record = subprocess.Popen([binary, "record", "--connect", endpoint, "--prefix", PREFIX,
                                    "--out", out, "--scene", HOB], env=env)
@@ -122,7 +123,7 @@ def main():
         kind = topic.split("/", 3)[3]
         assert channels[topic] == ("json", "hobtwin." + kind.replace("/", "_"), "jsonschema"), channels[topic]
     # The twin's outputs, each with its schema.
-    for kind in ["core_temperature", "moisture", "weight_loss", "shrinkage", "status"]:
+    for kind in ["core_temperature", "moisture", "weight_loss", "shrinkage", "doneness", "status"]:
         topic = f"{PREFIX}twin/{HOB}/{kind}"
         assert counts[topic] > 0, (topic, counts)
         assert channels[topic] == ("json", "hobtwin." + kind, "jsonschema"), channels[topic]
