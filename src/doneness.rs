@@ -39,8 +39,13 @@ pub struct DonenessConfig {
     pub cold_spot_skin_m: f64,
     /// How far a forecast looks ahead (s); 30 min.
     pub horizon_s: f64,
-    /// A forecast is made this often (s of the hob's time).
+    /// A forecast is made this often (s of the hob's time), or less often when it is costly:
+    /// after one that took more than `forecast_newton_per_interval` Newton iterations, the next
+    /// waits proportionally longer, so its share of a core stays bounded (and, counted in
+    /// iterations, not in wall time, the same for a live and an offline run).
     pub forecast_interval_s: f64,
+    /// Newton iterations a forecast may take per `forecast_interval_s` (–).
+    pub forecast_newton_per_interval: usize,
     /// Largest step of a forecast's look-ahead (s).
     pub forecast_step_s: f64,
     /// Relative uncertainty of the contact conductance H_c for the forecast's range (–):
@@ -61,7 +66,8 @@ impl Default for DonenessConfig {
             cold_spot_skin_m: 3e-3,
             horizon_s: 1800.0,
             forecast_interval_s: 5.0,
-            forecast_step_s: 10.0,
+            forecast_newton_per_interval: 1000,
+            forecast_step_s: 20.0,
             contact_conductance_uncertainty: 0.1,
             rest_s: 300.0,
             browning_c: 140.0,
@@ -102,6 +108,9 @@ impl DonenessConfig {
             if !(v.is_finite() && v >= 0.0) {
                 out.push((key.into(), format!("must be ≥ 0 (got {v})")));
             }
+        }
+        if self.forecast_newton_per_interval == 0 {
+            out.push(("forecast_newton_per_interval".into(), "must be at least 1".into()));
         }
         if self.contact_conductance_uncertainty >= 1.0 {
             out.push((
@@ -376,6 +385,8 @@ pub struct Forecast {
     pub rest_now: Option<RestOutlook>,
     /// The earliest removal whose rest carries the cold spot to the target (s since placement).
     pub remove_at_s: Option<f64>,
+    /// Newton iterations the look-aheads took: the forecast's work.
+    pub newton_iterations: usize,
 }
 
 /// The first time `value` crosses `target` upward between two samples, linearly interpolated.
@@ -430,6 +441,7 @@ struct Run {
     /// The displacement after each step where it changed (time s, m): the shape the other
     /// members follow.
     shapes: Vec<(f64, Vec<f64>)>,
+    newton_iterations: usize,
 }
 
 /// Runs one member ahead to `until_s`: with `factor` × H_c; following `shapes` (another
@@ -469,6 +481,7 @@ fn look_ahead(
         snapshots: Vec::new(),
         peaks: [(f64::NEG_INFINITY, start); 2],
         shapes: Vec::new(),
+        newton_iterations: 0,
     };
     let mut last_core = probes(&fork);
     let mut last_cold = tr.cold_spot(&fork).0;
@@ -553,6 +566,7 @@ fn look_ahead(
         time = o.time_s;
     }
     let (st, s0) = (fork.state().stats, twin.state().stats);
+    run.newton_iterations = st.newton_iterations - s0.newton_iterations;
     tracing::debug!(
         from_s = start,
         to_s = time,
@@ -560,13 +574,16 @@ fn look_ahead(
         steps = st.steps - s0.steps,
         newton = st.newton_iterations - s0.newton_iterations,
         mechanics_solves = st.mechanics_solves - s0.mechanics_solves,
+        factorizations = st.factorizations - s0.factorizations,
+        retried = st.retried_steps - s0.retried_steps,
+        positivity_restarts = st.positivity_restarts - s0.positivity_restarts,
         "look-ahead"
     );
     Ok(run)
 }
 
-/// The rest of a product taken off the pan at `twin`'s time.
-fn rest_from(twin: &Twin, tracker: &DonenessTracker, inputs: &Inputs) -> Result<RestOutlook, TwinError> {
+/// The rest of a product taken off the pan at `twin`'s time, and the Newton iterations it took.
+fn rest_from(twin: &Twin, tracker: &DonenessTracker, inputs: &Inputs) -> Result<(RestOutlook, usize), TwinError> {
     let mut resting = twin.fork();
     resting.remove_product()?;
     let removed_at_s = resting.outputs().time_s;
@@ -580,14 +597,17 @@ fn rest_from(twin: &Twin, tracker: &DonenessTracker, inputs: &Inputs) -> Result<
         // The rest holds the shape it came off the pan with: it changes little in minutes.
         Some(&[]),
     )?;
-    Ok(RestOutlook {
-        removed_at_s,
-        cold_spot_peak_c: run.peaks[0].0,
-        cold_spot_peak_at_s: run.peaks[0].1,
-        core_peak_c: run.peaks[1].0,
-        core_peak_at_s: run.peaks[1].1,
-        cold_spot_at_s: run.cold_spot,
-    })
+    Ok((
+        RestOutlook {
+            removed_at_s,
+            cold_spot_peak_c: run.peaks[0].0,
+            cold_spot_peak_at_s: run.peaks[0].1,
+            core_peak_c: run.peaks[1].0,
+            core_peak_at_s: run.peaks[1].1,
+            cold_spot_at_s: run.cold_spot,
+        },
+        run.newton_iterations,
+    ))
 }
 
 /// Forks `twin` and runs the fork ahead with `inputs` held (for a measured-pan twin, the pan
@@ -635,6 +655,7 @@ pub fn forecast(twin: &Twin, tracker: &DonenessTracker, inputs: &Inputs) -> Resu
     let cold_spot = arrival(nominal.cold_spot, all_runs().map(|r| r.cold_spot).collect());
     let safe = arrival(nominal.safe, all_runs().map(|r| r.safe).collect());
 
+    let rest_work = std::cell::Cell::new(0);
     let (rest_now, remove_at_s) = if resting {
         let removed_at_s =
             made_at_s - (twin.state().clock_s - twin.state().removed_at_s.unwrap_or(twin.state().clock_s));
@@ -648,11 +669,13 @@ pub fn forecast(twin: &Twin, tracker: &DonenessTracker, inputs: &Inputs) -> Resu
         };
         (Some(outlook), None)
     } else {
-        let now = rest_from(twin, tracker, inputs)?;
+        let (now, work) = rest_from(twin, tracker, inputs)?;
+        rest_work.set(work);
         // Bisection on the copies: a later removal rests from a hotter product.
         let reaches = |k: usize| -> Result<Option<f64>, TwinError> {
             let (state, tr) = &nominal.snapshots[k];
-            let outlook = rest_from(&twin.with_state(state.clone())?, tr, inputs)?;
+            let (outlook, work) = rest_from(&twin.with_state(state.clone())?, tr, inputs)?;
+            rest_work.set(rest_work.get() + work);
             Ok(outlook.cold_spot_at_s.map(|_| outlook.removed_at_s))
         };
         // Removals are searched before the cold spot's arrival on the pan: a rest heats it less
@@ -703,5 +726,8 @@ pub fn forecast(twin: &Twin, tracker: &DonenessTracker, inputs: &Inputs) -> Resu
         safe,
         rest_now,
         remove_at_s,
+        newton_iterations: nominal.newton_iterations
+            + members.iter().map(|m| m.newton_iterations).sum::<usize>()
+            + rest_work.get(),
     })
 }

@@ -254,8 +254,8 @@ pub struct HobDriver {
     /// Doneness of the product being cooked or resting, and the latest forecast.
     doneness: Option<DonenessTracker>,
     forecast: Option<Forecast>,
-    /// Source time of the last forecast (s).
-    forecast_at_s: f64,
+    /// Source time at which the next forecast is due (s).
+    forecast_due_s: f64,
     /// The context's forecast interval (s), if it overrides the scene's.
     forecast_interval_s: Option<f64>,
     pub rejected: u64,
@@ -279,7 +279,7 @@ impl HobDriver {
             removed: false,
             doneness: None,
             forecast: None,
-            forecast_at_s: f64::NEG_INFINITY,
+            forecast_due_s: f64::NEG_INFINITY,
             forecast_interval_s: None,
             rejected: 0,
             last_rejection: None,
@@ -456,10 +456,15 @@ impl HobDriver {
         let now = tracker.update(twin)?;
         let config = tracker.config().clone();
         let interval = self.forecast_interval_s.unwrap_or(config.forecast_interval_s);
-        if interval > 0.0 && at_s - self.forecast_at_s >= interval - STEP_TOLERANCE_S {
-            self.forecast_at_s = at_s;
+        if interval > 0.0 && at_s >= self.forecast_due_s - STEP_TOLERANCE_S {
+            self.forecast_due_s = at_s + interval;
             match crate::doneness::forecast(twin, tracker, inputs) {
-                Ok(f) => self.forecast = Some(f),
+                Ok(f) => {
+                    // A costly forecast defers the next one: its share of a core stays bounded.
+                    let work = f.newton_iterations as f64 / config.forecast_newton_per_interval as f64;
+                    self.forecast_due_s = at_s + interval * work.max(1.0);
+                    self.forecast = Some(f);
+                }
                 Err(e) => tracing::warn!("doneness forecast failed: {e}"),
             }
         }
@@ -489,7 +494,7 @@ impl HobDriver {
         self.power = None;
         self.doneness = None;
         self.forecast = None;
-        self.forecast_at_s = f64::NEG_INFINITY;
+        self.forecast_due_s = f64::NEG_INFINITY;
         self.removed = removed;
     }
 
@@ -546,7 +551,7 @@ impl HobDriver {
                         tracker.update(twin);
                         self.doneness = Some(tracker);
                         self.forecast = None;
-                        self.forecast_at_s = f64::NEG_INFINITY;
+                        self.forecast_due_s = f64::NEG_INFINITY;
                         self.scene = name;
                         self.failed = None;
                         self.removed = false;
@@ -569,7 +574,7 @@ impl HobDriver {
                     self.end_cook(true);
                 } else {
                     // The forecast now is the rest's.
-                    self.forecast_at_s = f64::NEG_INFINITY;
+                    self.forecast_due_s = f64::NEG_INFINITY;
                 }
             }
             // Both start over as a new driver (the live service drops the hob's driver once the
@@ -586,7 +591,7 @@ impl HobDriver {
                 let twin = self.twin.as_mut().expect("placed");
                 match twin.flip_product() {
                     // A new forecast for the other side down.
-                    Ok(()) => self.forecast_at_s = f64::NEG_INFINITY,
+                    Ok(()) => self.forecast_due_s = f64::NEG_INFINITY,
                     Err(e) => self.reject(format!("event flipped: {e}")),
                 }
             }

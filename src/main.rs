@@ -942,8 +942,8 @@ async fn run_demo(args: DemoArgs) -> Result<()> {
         stale_after_s: 5.0,
         idle_timeout_s: 600.0,
         input: hobtwin::service::InputChoice::Auto,
-        // About one forecast per wall second at the demo's speed.
-        forecast_interval_s: Some(args.speed.max(5.0)),
+        // A forecast (about 0.25 s of one core) every 2 s of wall time at the demo's speed.
+        forecast_interval_s: Some((2.0 * args.speed).max(5.0)),
     };
     let latest = std::sync::Arc::new(std::sync::Mutex::new(std::collections::BTreeMap::<
         String,
@@ -1073,8 +1073,11 @@ fn doneness_line(d: &serde_json::Value) -> String {
         when("core_target"),
         when("cold_spot_target")
     );
-    if let Some(r) = num("remove_at_s") {
-        line += &format!("  remove at {r:.0} s and rest");
+    // A removal before the cold spot's arrival on the pan, whose rest carries it there.
+    if let (Some(r), Some(c)) = (num("remove_at_s"), num("cold_spot_target_at_s")) {
+        if r < c - 1.0 {
+            line += &format!("  or remove at {r:.0} s and rest");
+        }
     }
     line
 }
@@ -1612,11 +1615,13 @@ fn run_bench_forecast(scene_path: PathBuf, at: f64, pan: f64, repeats: usize, fl
     let f = last.expect("at least one forecast");
     let d = &scene.doneness;
     let interval = d.forecast_interval_s;
+    let effective = interval * (f.newton_iterations as f64 / d.forecast_newton_per_interval as f64).max(1.0);
     emit(&format!(
         "forecast of {} at t = {at} s with the pan at {pan} °C (horizon {} s, H_c ± {:.0} %, core ± 1 mm):\n  \
          core at {} °C: {}\n  cold spot at {} °C: {}\n  lethality {} log: {}\n  remove at: {}\n  \
-         wall per forecast: median {median:.3} s of {repeats} (min {:.3}, max {:.3}); at one forecast per {interval} s: \
-         {:.1} % of one core per hob\n",
+         wall per forecast: median {median:.3} s of {repeats} (min {:.3}, max {:.3}), {} Newton iterations; \
+         at one forecast per {interval} s: {:.1} % of one core per hob; \
+         the twin makes one every {:.1} s here (one per {} iterations per interval): {:.1} %\n",
         scene.name,
         f.horizon_s,
         100.0 * d.contact_conductance_uncertainty,
@@ -1626,13 +1631,16 @@ fn run_bench_forecast(scene_path: PathBuf, at: f64, pan: f64, repeats: usize, fl
         hobtwin::doneness::describe_arrival(&f.cold_spot),
         d.lethality_target_log,
         hobtwin::doneness::describe_arrival(&f.safe),
-        f.remove_at_s
-            .map_or("no removal within the horizon rests to the target".to_string(), |t| format!(
-                "{t:.0} s (rest {} s)",
-                d.rest_s
-            )),
+        f.remove_at_s.map_or(
+            "no removal within the horizon rests to the target".to_string(),
+            |t| format!("{t:.0} s (rest {} s)", d.rest_s)
+        ),
         walls[0],
         walls[walls.len() - 1],
-        100.0 * median / interval
+        f.newton_iterations,
+        100.0 * median / interval,
+        effective,
+        d.forecast_newton_per_interval,
+        100.0 * median / effective
     ))
 }
