@@ -25,7 +25,9 @@
 //!   replay), [`service`] (the live twin's library `run` with an injected shutdown: a twin per hob,
 //!   wall-clock ticks), [`emulator`] (the hob controller emulator, live or written to MCAP).
 //! - Doneness: [`lethality`] (the D/z thermal death of a pathogen along a temperature history),
-//!   [`doneness`] (cold spot, percent to target, the least-treated point's log reduction).
+//!   [`doneness`] (cold spot, percent to target, the least-treated point's log reduction, the
+//!   state, and the forecast: forked look-aheads with a range, the rest and the removal time).
+//!   Flipping and resting are events of the [`twin`] (`Twin::flip_product`, `Twin::remove_product`).
 //! - Sessions: [`recording`] (MCAP writer thread, Zenoh recorder, damage-tolerant reader),
 //!   [`replay`] (MCAP → Zenoh in log-time order with playback controls).
 

@@ -1398,7 +1398,15 @@ fn run_simulate_replay(args: OfflineReplayArgs, csv: Option<PathBuf>, forecast_i
         models: Default::default(),
         forecast_interval_s: forecast_interval,
     };
-    let run = hobtwin::simulate::simulate_replay(&recording, &hob, &args.prefix, &context);
+    let interactive = std::io::stderr().is_terminal();
+    let run = hobtwin::simulate::simulate_replay(&recording, &hob, &args.prefix, &context, |fraction| {
+        if interactive {
+            eprint!("\r  replaying hob {hob}: {:>3.0} %", 100.0 * fraction);
+        }
+    });
+    if interactive {
+        eprintln!();
+    }
     anyhow::ensure!(
         run.inputs > 0,
         "{}: no inputs of hob '{hob}' (known: {})",

@@ -322,18 +322,23 @@ pub struct ReplayRun {
 
 /// Runs the twin of hob `hob` on the inputs of `recording` (keys `{prefix}hob/{hob}/…`) as fast
 /// as it computes: the same driver, in the same order, as a live replay into `hobtwin serve`, so
-/// the numbers are the same.
+/// the numbers are the same. `progress` gets the fraction of the messages done, now and then.
 pub fn simulate_replay(
     recording: &crate::recording::Recording,
     hob: &str,
     prefix: &str,
     context: &crate::driver::DriverContext,
+    mut progress: impl FnMut(f64),
 ) -> ReplayRun {
     let started = Instant::now();
     let mut inbox = crate::driver::HobInbox::default();
     let mut driver = crate::driver::HobDriver::new(&context.default_scene);
     let mut run = ReplayRun::default();
-    for message in recording.by_log_time() {
+    let total = recording.messages.len().max(1);
+    for (k, message) in recording.by_log_time().into_iter().enumerate() {
+        if k % 64 == 0 {
+            progress(k as f64 / total as f64);
+        }
         let Some((id, topic)) = crate::driver::InputTopic::parse_key(prefix, &message.topic) else {
             continue;
         };
