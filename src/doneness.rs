@@ -240,8 +240,8 @@ impl DonenessTracker {
                 cold = (t_c, position);
             }
         }
-        // Browning: the face on the pan; a flip happens at a step's end, so the whole step
-        // counts for the side that was down during it... which the flip count after it names.
+        // Browning: the face on the pan. Flips happen between updates, so the segment since the
+        // last update was cooked on the side now down, which the flip count names.
         let contact_c = twin.contact_face_c();
         if let (Some(c0), false) = (self.last_contact_c, twin.resting()) {
             let browning = ThermalDeath {

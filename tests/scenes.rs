@@ -176,3 +176,27 @@ fn bad_mechanics_values_are_refused() {
     );
     assert!(msg.contains("mechanics.bulk_modulus_pa"), "{msg}");
 }
+
+/// Goal: `[doneness]` is configurable per scene (target, pathogen, lethality target) and bad
+/// values are refused naming the key.
+#[test]
+fn doneness_is_configured_per_scene_and_checked() {
+    let good = burger_text()
+        + "\n[doneness]\ntarget_c = 70.0\nlethality_target_log = 6.5\n\
+           [doneness.pathogen]\nd_ref_s = 120.0\nt_ref_c = 60.0\nz_c = 5.5\nthreshold_c = 54.0\n";
+    let scene = Scene::parse(&good, Path::new("scenes/good.toml")).unwrap();
+    assert_eq!(scene.doneness.target_c, 70.0);
+    assert_eq!(scene.doneness.lethality_target_log, 6.5);
+    assert_eq!(scene.doneness.pathogen.z_c, 5.5);
+    assert_eq!(scene.doneness.horizon_s, 1800.0, "the rest keeps its defaults");
+    let bad = burger_text()
+        + "\n[doneness]\ncold_spot_skin_m = 0.015\nhorizon_s = 0.0\n[doneness.pathogen]\nd_ref_s = 120.0\n\
+           t_ref_c = 60.0\nz_c = -1.0\nthreshold_c = 54.0\n";
+    let msg = refused(&bad);
+    assert!(
+        msg.contains("doneness.cold_spot_skin_m") && msg.contains("half the product"),
+        "{msg}"
+    );
+    assert!(msg.contains("doneness.horizon_s"), "{msg}");
+    assert!(msg.contains("doneness.pathogen") && msg.contains("z_c"), "{msg}");
+}
