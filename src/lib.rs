@@ -66,6 +66,7 @@ pub mod simulate;
 pub mod solver;
 pub mod twin;
 pub mod whc;
+pub mod work_precision;
 
 pub use scene::Scene;
 pub use twin::{Inputs, Outputs, Twin, TwinError, TwinState};

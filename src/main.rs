@@ -99,8 +99,12 @@ enum Command {
         overrides: Overrides,
     },
     /// Refinement study and timing: wall time per cook against the probes' error relative to the
-    /// finest level.
+    /// finest level; `bench work-precision`: every way of running the model against a converged
+    /// reference.
+    #[command(args_conflicts_with_subcommands = true)]
     Bench {
+        #[command(subcommand)]
+        kind: Option<BenchKind>,
         /// Scenes to study (default: the b1-f2 verification scene and burger-f2).
         #[arg(long = "scene")]
         scenes: Vec<PathBuf>,
@@ -124,6 +128,55 @@ enum Command {
         #[arg(long, value_delimiter = ',')]
         integrators: Vec<Integrator>,
     },
+}
+
+#[derive(Subcommand)]
+enum BenchKind {
+    /// Work-precision: for each scene, runs every tier (full, no mechanics, heat only), with a
+    /// simulated and a measured pan, at each mesh level, time step and integrator; times each
+    /// (median of repeats) and measures each output's error against the full model on the finest
+    /// mesh with the shortest steps; writes the CSV and the SVG diagram and prints the Pareto
+    /// front of each output.
+    WorkPrecision(WorkPrecisionArgs),
+}
+
+#[derive(clap::Args)]
+struct WorkPrecisionArgs {
+    /// Scenes to sweep.
+    #[arg(long, value_delimiter = ',', default_values_t = vec![
+        "twin-config/burger-f2.toml".to_string(),
+        "twin-config/burger-f5.toml".to_string(),
+        "twin-config/gel-f2.toml".to_string(),
+    ])]
+    scenes: Vec<String>,
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = hobtwin::work_precision::Tier::ALL.to_vec())]
+    tiers: Vec<hobtwin::work_precision::Tier>,
+    /// Elements per direction relative to the scene.
+    #[arg(long, value_delimiter = ',', default_values_t = vec![0.5, 1.0, 2.0])]
+    mesh: Vec<f64>,
+    /// 1/Δt relative to the scene.
+    #[arg(long, value_delimiter = ',', default_values_t = vec![0.5, 1.0, 2.0])]
+    time: Vec<f64>,
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = vec![Integrator::Bdf2, Integrator::BackwardEuler])]
+    integrators: Vec<Integrator>,
+    /// Also sweep the measured-pan mode (the live twin's), driven by the reference's pan sensor.
+    #[arg(long, default_value_t = true, action = clap::ArgAction::Set)]
+    measured_pan: bool,
+    /// The reference: the full model at this mesh factor and time factor.
+    #[arg(long, default_value_t = 3.0)]
+    reference_mesh: f64,
+    #[arg(long, default_value_t = 4.0)]
+    reference_time: f64,
+    /// Timed repeats per run (the median is reported).
+    #[arg(long, default_value_t = 3)]
+    repeats: usize,
+    /// Runs slower than this (s) are not repeated.
+    #[arg(long, default_value_t = 2.0)]
+    max_timed_s: f64,
+    #[arg(long, default_value = "docs/work-precision.csv")]
+    csv: PathBuf,
+    #[arg(long, default_value = "docs/work-precision.svg")]
+    svg: PathBuf,
 }
 
 /// `simulate --replay`.
@@ -465,6 +518,11 @@ fn main() -> Result<()> {
             }
         }
         Command::Bench {
+            kind: Some(BenchKind::WorkPrecision(args)),
+            ..
+        } => run_work_precision(args),
+        Command::Bench {
+            kind: None,
             scenes,
             factors,
             repeats,
@@ -474,6 +532,62 @@ fn main() -> Result<()> {
             refine,
         } => run_bench(scenes, factors, repeats, max_timed_s, markdown, integrators, refine),
     }
+}
+
+fn run_work_precision(args: WorkPrecisionArgs) -> Result<()> {
+    use hobtwin::work_precision as wp;
+    for (name, v) in [
+        ("--reference-mesh", args.reference_mesh),
+        ("--reference-time", args.reference_time),
+    ] {
+        anyhow::ensure!(v.is_finite() && v > 0.0, "{name} must be a positive factor (got {v})");
+    }
+    for v in args.mesh.iter().chain(&args.time) {
+        anyhow::ensure!(
+            v.is_finite() && *v > 0.0,
+            "--mesh and --time take positive factors (got {v})"
+        );
+    }
+    let config = wp::SweepConfig {
+        tiers: args.tiers.clone(),
+        measured_pan: if args.measured_pan {
+            vec![false, true]
+        } else {
+            vec![false]
+        },
+        mesh_factors: args.mesh.clone(),
+        time_factors: args.time.clone(),
+        integrators: args.integrators.clone(),
+        reference_mesh_factor: args.reference_mesh,
+        reference_time_factor: args.reference_time,
+        repeats: args.repeats.max(1),
+        max_timed_s: args.max_timed_s,
+    };
+    let runs = config.tiers.len()
+        * config.measured_pan.len()
+        * config.mesh_factors.len()
+        * config.time_factors.len()
+        * config.integrators.len();
+    eprintln!(
+        "work-precision: {} scene(s) × {runs} runs (× {} repeats), each against its reference",
+        args.scenes.len(),
+        config.repeats
+    );
+    let mut points = Vec::new();
+    for path in &args.scenes {
+        let scene = Scene::load(path)?;
+        points.extend(
+            wp::sweep(&scene, &config, |line| eprintln!("  {line}")).with_context(|| format!("sweeping {path}"))?,
+        );
+    }
+    let mut out = BufWriter::new(File::create(&args.csv).with_context(|| format!("creating {}", args.csv.display()))?);
+    wp::write_csv(&points, &mut out)
+        .and_then(|_| out.flush())
+        .with_context(|| format!("writing {}", args.csv.display()))?;
+    wp::write_svg(&points, &args.svg).map_err(|e| anyhow::anyhow!(e))?;
+    emit(&wp::front_table(&points))?;
+    eprintln!("wrote {} and {}", args.csv.display(), args.svg.display());
+    Ok(())
 }
 
 fn run_simulate(

@@ -1,0 +1,484 @@
+//! Run time against error (issue #8): every way of running the model — tier, measured or simulated
+//! pan, mesh level, time step, integrator — timed and compared with a converged reference (the
+//! full model on the finest mesh with the shortest steps); the CSV, an SVG diagram and the
+//! Pareto front of each output.
+
+use std::collections::HashMap;
+use std::time::Instant;
+
+use serde::Serialize;
+
+use crate::scene::{Integrator, Refinement, Scene};
+use crate::simulate::{simulate, simulate_measured_pan, Row};
+use crate::twin::TwinError;
+
+/// What of the model a run solves.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Tier {
+    /// Heat, water and the shrinking solid, coupled (the scene as it is).
+    Full,
+    /// Heat and water on the undeformed product.
+    NoMechanics,
+    /// Heat only, the water content held at its initial value.
+    HeatOnly,
+}
+
+impl Tier {
+    pub const ALL: [Tier; 3] = [Tier::Full, Tier::NoMechanics, Tier::HeatOnly];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Tier::Full => "full",
+            Tier::NoMechanics => "no-mechanics",
+            Tier::HeatOnly => "heat-only",
+        }
+    }
+
+    /// The scene this tier solves: `scene` without what the tier skips; `None` when the tier is
+    /// the same as a richer one for this scene (a rigid gel has no mechanics to skip).
+    pub fn scene(self, scene: &Scene) -> Option<Scene> {
+        let mut s = scene.clone();
+        match self {
+            Tier::Full => {}
+            Tier::NoMechanics => {
+                s.mechanics.take()?;
+            }
+            Tier::HeatOnly => {
+                s.moisture.take()?;
+                s.mechanics = None;
+            }
+        }
+        Some(s)
+    }
+}
+
+/// The outputs a run is judged on.
+pub const OUTPUTS: [&str; 6] = [
+    "core_c",
+    "z2mm_c",
+    "top_c",
+    "weight_loss_pct",
+    "shrinkage_pct",
+    "moisture_pct",
+];
+
+/// The largest absolute difference of each output from the reference over the rows both have
+/// (°C or percentage points; `moisture_pct` is the largest of the three zones); NaN where the
+/// run does not produce the output (no water model, no mechanics).
+fn errors(rows: &[Row], reference: &HashMap<i64, Row>) -> [f64; 6] {
+    let mut out = [0.0f64; 6];
+    for row in rows {
+        let Some(r) = reference.get(&time_key(row.t_s)) else {
+            continue;
+        };
+        let moisture = |x: &Row| [x.moisture_lower_pct, x.moisture_center_pct, x.moisture_upper_pct];
+        let zones = moisture(row)
+            .iter()
+            .zip(moisture(r))
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        let values = [
+            (row.core_c - r.core_c).abs(),
+            (row.z2mm_c - r.z2mm_c).abs(),
+            (row.top_c - r.top_c).abs(),
+            (row.weight_loss_pct - r.weight_loss_pct).abs(),
+            (row.shrinkage_pct - r.shrinkage_pct).abs(),
+            if row.moisture_lower_pct.is_nan() {
+                f64::NAN
+            } else {
+                zones
+            },
+        ];
+        for (o, v) in out.iter_mut().zip(values) {
+            // NaN (not produced) sticks.
+            *o = if v.is_nan() || o.is_nan() { f64::NAN } else { o.max(v) };
+        }
+    }
+    out
+}
+
+/// Rows are compared at equal times since placement (to the millisecond).
+fn time_key(t_s: f64) -> i64 {
+    (t_s * 1000.0).round() as i64
+}
+
+/// One way of running the model.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Variant {
+    pub tier: Tier,
+    /// Driven by the reference's pan sensor (the live twin's mode) instead of simulating the pan.
+    pub measured_pan: bool,
+    /// Elements per direction relative to the scene.
+    pub mesh_factor: f64,
+    /// 1/Δt relative to the scene (the largest and the first step divided by it).
+    pub time_factor: f64,
+    pub integrator: Integrator,
+}
+
+/// A timed run and its errors.
+#[derive(Debug, Clone, Serialize)]
+pub struct Point {
+    pub scene: String,
+    pub variant: Variant,
+    pub unknowns: usize,
+    pub steps: usize,
+    /// Median wall time of the repeats (s).
+    pub wall_median_s: f64,
+    pub repeats: usize,
+    /// Against the reference, in [`OUTPUTS`] order.
+    pub errors: [f64; 6],
+}
+
+/// The sweep's grid.
+#[derive(Debug, Clone)]
+pub struct SweepConfig {
+    pub tiers: Vec<Tier>,
+    pub measured_pan: Vec<bool>,
+    pub mesh_factors: Vec<f64>,
+    pub time_factors: Vec<f64>,
+    pub integrators: Vec<Integrator>,
+    /// The reference: the full model at these factors.
+    pub reference_mesh_factor: f64,
+    pub reference_time_factor: f64,
+    pub repeats: usize,
+    /// A run slower than this (s) is not repeated.
+    pub max_timed_s: f64,
+}
+
+impl Default for SweepConfig {
+    fn default() -> Self {
+        SweepConfig {
+            tiers: Tier::ALL.to_vec(),
+            measured_pan: vec![false, true],
+            mesh_factors: vec![0.5, 1.0, 2.0],
+            time_factors: vec![0.5, 1.0, 2.0],
+            integrators: vec![Integrator::Bdf2, Integrator::BackwardEuler],
+            reference_mesh_factor: 3.0,
+            reference_time_factor: 4.0,
+            repeats: 3,
+            max_timed_s: 2.0,
+        }
+    }
+}
+
+/// Times `run` `repeats` times (once if the first run is slower than `max_timed_s`); the median.
+fn timed<T>(
+    repeats: usize,
+    max_timed_s: f64,
+    mut run: impl FnMut() -> Result<T, TwinError>,
+) -> Result<(T, f64, usize), TwinError> {
+    let started = Instant::now();
+    let first = run()?;
+    let mut walls = vec![started.elapsed().as_secs_f64()];
+    if walls[0] < max_timed_s {
+        for _ in 1..repeats.max(1) {
+            let t = Instant::now();
+            run()?;
+            walls.push(t.elapsed().as_secs_f64());
+        }
+    }
+    let n = walls.len();
+    Ok((first, crate::bench::median(&mut walls), n))
+}
+
+/// The sweep of one scene: the reference first, then every variant of the grid. `log` gets a
+/// line per run.
+pub fn sweep(scene: &Scene, config: &SweepConfig, mut log: impl FnMut(&str)) -> Result<Vec<Point>, TwinError> {
+    // The reference writes a row every second: its pan sensor drives the measured-pan runs.
+    let mut reference_scene = scene
+        .refined_in(Refinement::Mesh, config.reference_mesh_factor)
+        .refined_in(Refinement::Time, config.reference_time_factor);
+    reference_scene.output_interval_s = 1.0;
+    let started = Instant::now();
+    let reference = simulate(&reference_scene, |_| {})?;
+    log(&format!(
+        "{}: reference (full, mesh ×{}, steps ÷{}): {} unknowns, {} steps, {:.1} s",
+        scene.name,
+        config.reference_mesh_factor,
+        config.reference_time_factor,
+        reference.unknowns,
+        reference.steps,
+        started.elapsed().as_secs_f64()
+    ));
+    let by_time: HashMap<i64, Row> = reference.rows.iter().map(|r| (time_key(r.t_s), *r)).collect();
+    let pan_series: Vec<(f64, f64)> = reference
+        .rows
+        .windows(2)
+        .map(|w| (w[1].t_s - w[0].t_s, w[0].pan_sensor_c))
+        .collect();
+    let mut points = Vec::new();
+    for &tier in &config.tiers {
+        let Some(tier_scene) = tier.scene(scene) else {
+            log(&format!(
+                "{}: tier {} is the same as a richer one here: skipped",
+                scene.name,
+                tier.name()
+            ));
+            continue;
+        };
+        for &measured_pan in &config.measured_pan {
+            for &mesh_factor in &config.mesh_factors {
+                for &time_factor in &config.time_factors {
+                    for &integrator in &config.integrators {
+                        let mut s = tier_scene
+                            .refined_in(Refinement::Mesh, mesh_factor)
+                            .refined_in(Refinement::Time, time_factor);
+                        s.time.integrator = integrator;
+                        let variant = Variant {
+                            tier,
+                            measured_pan,
+                            mesh_factor,
+                            time_factor,
+                            integrator,
+                        };
+                        let (rows, unknowns, steps, wall, repeats) = if measured_pan {
+                            let (outputs, wall, repeats) = timed(config.repeats, config.max_timed_s, || {
+                                simulate_measured_pan(&s, &pan_series)
+                            })?;
+                            let rows: Vec<Row> = outputs.iter().map(Row::from_outputs).collect();
+                            let model = crate::twin::Model::new(crate::driver::measured_pan_scene(&s, 20.0))?;
+                            (rows, model.unknowns(), pan_series.len(), wall, repeats)
+                        } else {
+                            let (sim, wall, repeats) =
+                                timed(config.repeats, config.max_timed_s, || simulate(&s, |_| {}))?;
+                            (sim.rows, sim.unknowns, sim.steps, wall, repeats)
+                        };
+                        let point = Point {
+                            scene: scene.name.clone(),
+                            variant,
+                            unknowns,
+                            steps,
+                            wall_median_s: wall,
+                            repeats,
+                            errors: errors(&rows, &by_time),
+                        };
+                        log(&format!(
+                            "{}: {:<12} {:<9} mesh ×{:<4} steps ÷{:<4} {:<15} {:>5} unknowns {:>8.4} s  core err {:.3} °C",
+                            scene.name,
+                            tier.name(),
+                            if measured_pan { "meas. pan" } else { "sim. pan" },
+                            mesh_factor,
+                            time_factor,
+                            format!("{integrator:?}"),
+                            unknowns,
+                            wall,
+                            point.errors[0]
+                        ));
+                        points.push(point);
+                    }
+                }
+            }
+        }
+    }
+    Ok(points)
+}
+
+/// Indices of the Pareto front of `output` among `points`: the runs no other run beats in both
+/// wall time and error, fastest first.
+pub fn pareto_front(points: &[Point], output: usize) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..points.len())
+        .filter(|&k| points[k].errors[output].is_finite())
+        .collect();
+    order.sort_by(|&a, &b| {
+        points[a]
+            .wall_median_s
+            .total_cmp(&points[b].wall_median_s)
+            .then(points[a].errors[output].total_cmp(&points[b].errors[output]))
+    });
+    let mut front = Vec::new();
+    let mut best = f64::INFINITY;
+    for k in order {
+        if points[k].errors[output] < best {
+            best = points[k].errors[output];
+            front.push(k);
+        }
+    }
+    front
+}
+
+/// The points as CSV: scene, variant, cost, one error column per output.
+pub fn write_csv(points: &[Point], out: &mut impl std::io::Write) -> std::io::Result<()> {
+    writeln!(
+        out,
+        "scene,tier,measured_pan,mesh_factor,time_factor,integrator,unknowns,steps,wall_median_s,repeats,{}",
+        OUTPUTS.map(|o| format!("{o}_error")).join(",")
+    )?;
+    for p in points {
+        let v = &p.variant;
+        let errors: Vec<String> = p
+            .errors
+            .iter()
+            .map(|e| if e.is_nan() { "NaN".into() } else { format!("{e:.6}") })
+            .collect();
+        writeln!(
+            out,
+            "{},{},{},{},{},{:?},{},{},{:.6},{},{}",
+            p.scene,
+            v.tier.name(),
+            v.measured_pan,
+            v.mesh_factor,
+            v.time_factor,
+            v.integrator,
+            p.unknowns,
+            p.steps,
+            p.wall_median_s,
+            p.repeats,
+            errors.join(",")
+        )?;
+    }
+    Ok(())
+}
+
+/// The Pareto fronts as a text table.
+pub fn front_table(points: &[Point]) -> String {
+    let mut s = String::new();
+    let mut scenes: Vec<&str> = points.iter().map(|p| p.scene.as_str()).collect();
+    scenes.dedup();
+    for scene in scenes {
+        let mine: Vec<Point> = points.iter().filter(|p| p.scene == scene).cloned().collect();
+        for (o, name) in OUTPUTS.iter().enumerate() {
+            let front = pareto_front(&mine, o);
+            if front.is_empty() {
+                continue;
+            }
+            s += &format!("{scene}, {name}: Pareto front (wall s → error)\n");
+            for k in front {
+                let p = &mine[k];
+                let v = &p.variant;
+                s += &format!(
+                    "  {:>8.4} s  {:>9.4}  {} {} mesh ×{} steps ÷{} {:?}\n",
+                    p.wall_median_s,
+                    p.errors[o],
+                    v.tier.name(),
+                    if v.measured_pan {
+                        "measured pan"
+                    } else {
+                        "simulated pan"
+                    },
+                    v.mesh_factor,
+                    v.time_factor,
+                    v.integrator
+                );
+            }
+        }
+    }
+    s
+}
+
+/// The diagram: for each scene (rows) and the core, z2mm, weight-loss and shrinkage errors
+/// (columns), wall time against error on log axes, a colour per tier, hollow marks for the
+/// measured pan, and the Pareto front.
+pub fn write_svg(points: &[Point], path: &std::path::Path) -> Result<(), String> {
+    use plotters::prelude::*;
+    let mut scenes: Vec<&str> = points.iter().map(|p| p.scene.as_str()).collect();
+    scenes.dedup();
+    let columns = [0usize, 1, 3, 4];
+    let root =
+        SVGBackend::new(path, (360 * columns.len() as u32, 300 * scenes.len().max(1) as u32)).into_drawing_area();
+    let e = |e: DrawingAreaErrorKind<_>| format!("drawing {}: {e}", path.display());
+    root.fill(&WHITE).map_err(e)?;
+    let panels = root.split_evenly((scenes.len().max(1), columns.len()));
+    let colour = |t: Tier| match t {
+        Tier::Full => RGBColor(31, 119, 180),
+        Tier::NoMechanics => RGBColor(255, 127, 14),
+        Tier::HeatOnly => RGBColor(44, 160, 44),
+    };
+    for (row, scene) in scenes.iter().enumerate() {
+        let mine: Vec<Point> = points.iter().filter(|p| p.scene == *scene).cloned().collect();
+        for (col, &o) in columns.iter().enumerate() {
+            let area = &panels[row * columns.len() + col];
+            let finite: Vec<&Point> = mine.iter().filter(|p| p.errors[o].is_finite()).collect();
+            if finite.is_empty() {
+                continue;
+            }
+            let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, 0.0f64, f64::INFINITY, 0.0f64);
+            for p in &finite {
+                x0 = x0.min(p.wall_median_s);
+                x1 = x1.max(p.wall_median_s);
+                y0 = y0.min(p.errors[o].max(1e-6));
+                y1 = y1.max(p.errors[o].max(1e-6));
+            }
+            let mut chart = ChartBuilder::on(area)
+                .caption(format!("{scene}: {}", OUTPUTS[o]), ("sans-serif", 14))
+                .margin(6)
+                .x_label_area_size(28)
+                .y_label_area_size(48)
+                .build_cartesian_2d((x0 / 1.5..x1 * 1.5).log_scale(), (y0 / 2.0..y1 * 2.0).log_scale())
+                .map_err(e)?;
+            chart
+                .configure_mesh()
+                .x_desc("wall time (s)")
+                .y_desc("error vs reference")
+                .label_style(("sans-serif", 10))
+                .draw()
+                .map_err(e)?;
+            for tier in Tier::ALL {
+                let c = colour(tier);
+                let marks = finite.iter().filter(|p| p.variant.tier == tier).map(|p| {
+                    let style = if p.variant.measured_pan {
+                        c.stroke_width(1)
+                    } else {
+                        c.filled()
+                    };
+                    Circle::new((p.wall_median_s, p.errors[o].max(1e-6)), 3, style)
+                });
+                chart
+                    .draw_series(marks)
+                    .map_err(e)?
+                    .label(tier.name())
+                    .legend(move |(x, y)| Circle::new((x, y), 3, c.filled()));
+            }
+            let front: Vec<(f64, f64)> = pareto_front(&mine, o)
+                .iter()
+                .map(|&k| (mine[k].wall_median_s, mine[k].errors[o].max(1e-6)))
+                .collect();
+            chart.draw_series(LineSeries::new(front, &BLACK)).map_err(e)?;
+            chart
+                .configure_series_labels()
+                .label_font(("sans-serif", 10))
+                .border_style(BLACK)
+                .background_style(WHITE.mix(0.8))
+                .draw()
+                .map_err(e)?;
+        }
+    }
+    root.present().map_err(e)?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn point(wall: f64, error: f64) -> Point {
+        Point {
+            scene: "s".into(),
+            variant: Variant {
+                tier: Tier::Full,
+                measured_pan: false,
+                mesh_factor: 1.0,
+                time_factor: 1.0,
+                integrator: Integrator::Bdf2,
+            },
+            unknowns: 1,
+            steps: 1,
+            wall_median_s: wall,
+            repeats: 1,
+            errors: [error; 6],
+        }
+    }
+
+    #[test]
+    fn the_pareto_front_keeps_what_nothing_beats() {
+        // (wall, error): the second is dominated by the first; the fourth by the third.
+        let points = [
+            point(1.0, 0.5),
+            point(2.0, 0.6),
+            point(3.0, 0.1),
+            point(4.0, 0.2),
+            point(0.5, 2.0),
+        ];
+        assert_eq!(pareto_front(&points, 0), vec![4, 0, 2]);
+    }
+}
