@@ -186,9 +186,19 @@ impl ModelCache {
         if let Some(m) = self.0.lock().expect("model cache lock").get(&key) {
             return Ok(m.clone());
         }
+        // A scene with an error budget runs the cheapest measured way that meets it.
+        let (scene, choice) = crate::work_precision::choose(scene, mode == InputMode::MeasuredPan)
+            .map_err(|e| format!("scene '{name}': {e}"))?;
+        if let Some(choice) = choice {
+            tracing::info!(
+                scene = name,
+                choice,
+                "the twin runs the cheapest way that meets the budget"
+            );
+        }
         let scene = match mode {
-            InputMode::MeasuredPan => measured_pan_scene(scene, scene.product.initial_temperature_c),
-            InputMode::MeasuredPower => scene.clone(),
+            InputMode::MeasuredPan => measured_pan_scene(&scene, scene.product.initial_temperature_c),
+            InputMode::MeasuredPower => scene,
         };
         let model = Arc::new(Model::new(scene).map_err(|e| format!("scene '{name}': {e}"))?);
         Ok(self

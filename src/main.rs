@@ -599,6 +599,12 @@ fn run_simulate(
     overrides: Overrides,
 ) -> Result<()> {
     let scene = overrides.apply(Scene::load(&scene_path)?)?;
+    // A scene with an error budget runs the cheapest measured way that meets it.
+    let (scene, choice) = hobtwin::work_precision::choose(&scene, false)
+        .with_context(|| format!("choosing how to run '{}'", scene_path.display()))?;
+    if let Some(choice) = choice {
+        eprintln!("  the error budget is met by: {choice}");
+    }
     let interactive = std::io::stderr().is_terminal();
     let sim = hobtwin::simulate::simulate_with_forecasts(&scene, forecast_interval, |fraction| {
         if interactive {

@@ -53,6 +53,10 @@ pub struct Scene {
     /// Doneness: target, pathogen, lethality target, forecast and rest (issue #7).
     #[serde(default)]
     pub doneness: crate::doneness::DonenessConfig,
+    /// The outputs the scene needs and the error it accepts in each: the cheapest measured way of
+    /// running it that meets them is chosen (issue #8, [`crate::work_precision::choose`]).
+    #[serde(default)]
+    pub budget: Option<crate::work_precision::ErrorBudget>,
 }
 
 /// The burger's shrinking solid: a nearly incompressible neo-Hookean matrix (Eq. 9) with the
@@ -488,6 +492,11 @@ impl Scene {
         c.positive("duration_s", self.duration_s);
         c.positive("output_interval_s", self.output_interval_s);
 
+        if let Some(b) = &self.budget {
+            for (key, reason) in b.problems() {
+                c.fail(format!("budget.{key}").trim_end_matches('.'), reason);
+            }
+        }
         for (key, reason) in self.doneness.problems() {
             c.fail(&format!("doneness.{key}"), reason);
         }

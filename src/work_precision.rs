@@ -191,12 +191,28 @@ pub fn sweep(scene: &Scene, config: &SweepConfig, mut log: impl FnMut(&str)) -> 
         .refined_in(Refinement::Time, config.reference_time_factor);
     reference_scene.output_interval_s = 1.0;
     let started = Instant::now();
-    let reference = simulate(&reference_scene, |_| {})?;
+    let mut time_factor = config.reference_time_factor;
+    let reference = loop {
+        match simulate(&reference_scene, |_| {}) {
+            Ok(r) => break r,
+            // The finest runs are the least robust (issue #9): halve the refinement in time.
+            Err(e) if time_factor > 1.0 => {
+                log(&format!(
+                    "{}: reference with steps ÷{time_factor} failed ({e}); trying ÷{}",
+                    scene.name,
+                    time_factor / 2.0
+                ));
+                reference_scene = reference_scene.refined_in(Refinement::Time, 0.5);
+                time_factor /= 2.0;
+            }
+            Err(e) => return Err(e),
+        }
+    };
     log(&format!(
         "{}: reference (full, mesh ×{}, steps ÷{}): {} unknowns, {} steps, {:.1} s",
         scene.name,
         config.reference_mesh_factor,
-        config.reference_time_factor,
+        time_factor,
         reference.unknowns,
         reference.steps,
         started.elapsed().as_secs_f64()
@@ -232,17 +248,26 @@ pub fn sweep(scene: &Scene, config: &SweepConfig, mut log: impl FnMut(&str)) -> 
                             time_factor,
                             integrator,
                         };
-                        let (rows, unknowns, steps, wall, repeats) = if measured_pan {
-                            let (outputs, wall, repeats) = timed(config.repeats, config.max_timed_s, || {
+                        let run = if measured_pan {
+                            timed(config.repeats, config.max_timed_s, || {
                                 simulate_measured_pan(&s, &pan_series)
-                            })?;
-                            let rows: Vec<Row> = outputs.iter().map(Row::from_outputs).collect();
-                            let model = crate::twin::Model::new(crate::driver::measured_pan_scene(&s, 20.0))?;
-                            (rows, model.unknowns(), pan_series.len(), wall, repeats)
+                            })
+                            .and_then(|(outputs, wall, repeats)| {
+                                let rows: Vec<Row> = outputs.iter().map(Row::from_outputs).collect();
+                                let model = crate::twin::Model::new(crate::driver::measured_pan_scene(&s, 20.0))?;
+                                Ok((rows, model.unknowns(), pan_series.len(), wall, repeats))
+                            })
                         } else {
-                            let (sim, wall, repeats) =
-                                timed(config.repeats, config.max_timed_s, || simulate(&s, |_| {}))?;
-                            (sim.rows, sim.unknowns, sim.steps, wall, repeats)
+                            timed(config.repeats, config.max_timed_s, || simulate(&s, |_| {}))
+                                .map(|(sim, wall, repeats)| (sim.rows, sim.unknowns, sim.steps, wall, repeats))
+                        };
+                        // A run that fails is reported and left out of the diagram (issue #9).
+                        let (rows, unknowns, steps, wall, repeats) = match run {
+                            Ok(r) => r,
+                            Err(e) => {
+                                log(&format!("{}: {} {variant:?} failed: {e}", scene.name, tier.name()));
+                                continue;
+                            }
                         };
                         let point = Point {
                             scene: scene.name.clone(),
@@ -445,6 +470,222 @@ pub fn write_svg(points: &[Point], path: &std::path::Path) -> Result<(), String>
     }
     root.present().map_err(e)?;
     Ok(())
+}
+
+/// The largest error a scene accepts for each output it needs (`[budget]`, units of the output:
+/// °C or percentage points); outputs not named are not needed.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ErrorBudget {
+    pub core_c: Option<f64>,
+    pub z2mm_c: Option<f64>,
+    pub top_c: Option<f64>,
+    pub weight_loss_pct: Option<f64>,
+    pub shrinkage_pct: Option<f64>,
+    pub moisture_pct: Option<f64>,
+}
+
+impl ErrorBudget {
+    /// (output index, largest error) of the outputs asked for.
+    pub fn asked(&self) -> Vec<(usize, f64)> {
+        [
+            self.core_c,
+            self.z2mm_c,
+            self.top_c,
+            self.weight_loss_pct,
+            self.shrinkage_pct,
+            self.moisture_pct,
+        ]
+        .iter()
+        .enumerate()
+        .filter_map(|(k, v)| v.map(|v| (k, v)))
+        .collect()
+    }
+
+    /// `(key, reason)` of each problem.
+    pub fn problems(&self) -> Vec<(String, String)> {
+        let mut out: Vec<(String, String)> = self
+            .asked()
+            .into_iter()
+            .filter(|(_, v)| !(v.is_finite() && *v > 0.0))
+            .map(|(k, v)| (OUTPUTS[k].to_string(), format!("must be a positive error (got {v})")))
+            .collect();
+        if self.asked().is_empty() {
+            out.push((
+                "".into(),
+                "names no output: give at least one, e.g. core_c = 0.5".into(),
+            ));
+        }
+        out
+    }
+}
+
+/// The measured work-precision points shipped with the code (`docs/work-precision.csv`, made by
+/// `hobtwin bench work-precision`).
+pub const MEASURED_FRONT_CSV: &str = include_str!("../docs/work-precision.csv");
+
+/// Reads the CSV of [`write_csv`] back.
+pub fn read_csv(text: &str) -> Result<Vec<Point>, String> {
+    let mut lines = text.lines();
+    let header = lines.next().ok_or("empty work-precision table")?;
+    if !header.starts_with("scene,tier,measured_pan") {
+        return Err(format!("not a work-precision table (header '{header}')"));
+    }
+    let tier = |name: &str| Tier::ALL.into_iter().find(|t| t.name() == name);
+    let integrator = |name: &str| match name {
+        "Bdf2" => Some(Integrator::Bdf2),
+        "BackwardEuler" => Some(Integrator::BackwardEuler),
+        "CrankNicolson" => Some(Integrator::CrankNicolson),
+        _ => None,
+    };
+    lines
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty())
+        .map(|(k, line)| {
+            let bad = |what: &str| format!("work-precision table, line {}: {what}: '{line}'", k + 2);
+            let f: Vec<&str> = line.split(',').collect();
+            if f.len() != 10 + OUTPUTS.len() {
+                return Err(bad("wrong number of columns"));
+            }
+            let num = |i: usize| {
+                f[i].parse::<f64>()
+                    .map_err(|_| bad(&format!("column {} is not a number", i + 1)))
+            };
+            let mut errors = [0.0; 6];
+            for (o, e) in errors.iter_mut().enumerate() {
+                *e = num(10 + o)?;
+            }
+            Ok(Point {
+                scene: f[0].to_string(),
+                variant: Variant {
+                    tier: tier(f[1]).ok_or_else(|| bad("unknown tier"))?,
+                    measured_pan: f[2] == "true",
+                    mesh_factor: num(3)?,
+                    time_factor: num(4)?,
+                    integrator: integrator(f[5]).ok_or_else(|| bad("unknown integrator"))?,
+                },
+                unknowns: num(6)? as usize,
+                steps: num(7)? as usize,
+                wall_median_s: num(8)?,
+                repeats: num(9)? as usize,
+                errors,
+            })
+        })
+        .collect()
+}
+
+/// Why no run of the front meets a budget.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SelectionError {
+    #[error(
+        "no measured work-precision points for scene '{0}': run `hobtwin bench work-precision --scenes <its file>`"
+    )]
+    NoFront(String),
+    #[error("no way of running scene '{scene}' meets the error budget {budget} (closest: {closest})")]
+    Unmet {
+        scene: String,
+        budget: String,
+        closest: String,
+    },
+}
+
+/// The cheapest measured run of `scene_name` (with a measured or a simulated pan) whose every
+/// budgeted output is within its budget.
+pub fn select<'a>(
+    front: &'a [Point],
+    scene_name: &str,
+    measured_pan: bool,
+    budget: &ErrorBudget,
+) -> Result<&'a Point, SelectionError> {
+    let candidates: Vec<&Point> = front
+        .iter()
+        .filter(|p| p.scene == scene_name && p.variant.measured_pan == measured_pan)
+        .collect();
+    if candidates.is_empty() {
+        return Err(SelectionError::NoFront(scene_name.to_string()));
+    }
+    let asked = budget.asked();
+    let meets = |p: &Point| asked.iter().all(|&(o, limit)| p.errors[o] <= limit);
+    if let Some(best) = candidates
+        .iter()
+        .filter(|p| meets(p))
+        .min_by(|a, b| a.wall_median_s.total_cmp(&b.wall_median_s))
+    {
+        return Ok(best);
+    }
+    // The run that comes closest: the smallest worst ratio of error to budget.
+    let ratio = |p: &Point| {
+        asked
+            .iter()
+            .map(|&(o, limit)| {
+                if p.errors[o].is_finite() {
+                    p.errors[o] / limit
+                } else {
+                    f64::INFINITY
+                }
+            })
+            .fold(0.0, f64::max)
+    };
+    let closest = candidates
+        .iter()
+        .min_by(|a, b| ratio(a).total_cmp(&ratio(b)))
+        .map(|p| describe(p, &asked))
+        .unwrap_or_default();
+    Err(SelectionError::Unmet {
+        scene: scene_name.to_string(),
+        budget: asked
+            .iter()
+            .map(|&(o, v)| format!("{} ≤ {v}", OUTPUTS[o]))
+            .collect::<Vec<_>>()
+            .join(", "),
+        closest,
+    })
+}
+
+/// "heat-only, mesh ×0.5, steps ÷1, Bdf2 (0.012 s; core_c error 0.41)".
+pub fn describe(p: &Point, asked: &[(usize, f64)]) -> String {
+    let v = &p.variant;
+    let errors: Vec<String> = asked
+        .iter()
+        .map(|&(o, _)| format!("{} error {:.3}", OUTPUTS[o], p.errors[o]))
+        .collect();
+    format!(
+        "{}, mesh ×{}, steps ÷{}, {:?} ({:.4} s; {})",
+        v.tier.name(),
+        v.mesh_factor,
+        v.time_factor,
+        v.integrator,
+        p.wall_median_s,
+        errors.join(", ")
+    )
+}
+
+/// `scene` as the run `point` describes: its tier, mesh, steps and integrator.
+pub fn apply(scene: &Scene, point: &Point) -> Scene {
+    let v = &point.variant;
+    let mut s = v
+        .tier
+        .scene(scene)
+        .unwrap_or_else(|| scene.clone())
+        .refined_in(Refinement::Mesh, v.mesh_factor)
+        .refined_in(Refinement::Time, v.time_factor);
+    s.time.integrator = v.integrator;
+    s
+}
+
+/// The scene to run for `scene`'s `[budget]`: the cheapest measured way that meets it, and a
+/// description of the choice (also logged); the scene as it is, and `None`, without a budget.
+pub fn choose(scene: &Scene, measured_pan: bool) -> Result<(Scene, Option<String>), SelectionError> {
+    let Some(budget) = &scene.budget else {
+        return Ok((scene.clone(), None));
+    };
+    let front = read_csv(MEASURED_FRONT_CSV).map_err(|_| SelectionError::NoFront(scene.name.clone()))?;
+    let point = select(&front, &scene.name, measured_pan, budget)?;
+    let choice = describe(point, &budget.asked());
+    tracing::info!(scene = scene.name, choice, "error budget met by");
+    let mut chosen = apply(scene, point);
+    chosen.budget = None;
+    Ok((chosen, Some(choice)))
 }
 
 #[cfg(test)]

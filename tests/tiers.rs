@@ -1,0 +1,111 @@
+//! Model tiers and the choice of the cheapest way of running a scene that meets its error budget
+//! (issue #8), on the measured work-precision points of `docs/work-precision.csv`.
+
+mod common;
+
+use hobtwin::simulate::simulate;
+use hobtwin::work_precision::{self, ErrorBudget, SelectionError, Tier};
+
+/// Goal: each tier is a real code path that skips what it does not need.
+#[test]
+fn tiers_skip_what_they_do_not_need() {
+    let burger = common::shipped("burger-f2.toml");
+    let heat = Tier::HeatOnly.scene(&burger).unwrap();
+    assert!(heat.moisture.is_none() && heat.mechanics.is_none());
+    let dry = Tier::NoMechanics.scene(&burger).unwrap();
+    assert!(dry.moisture.is_some() && dry.mechanics.is_none());
+    let gel = common::shipped("gel-f2.toml");
+    assert!(
+        Tier::NoMechanics.scene(&gel).is_none(),
+        "a rigid gel has no mechanics to skip"
+    );
+    let model = |s: &hobtwin::Scene| hobtwin::twin::Model::new(s.clone()).unwrap().unknowns();
+    assert!(model(&heat) < model(&dry), "heat only has no water unknowns");
+}
+
+/// Goal: the shipped table reads back, and covers the three swept scenes with both pans.
+#[test]
+fn the_measured_front_reads_back() {
+    let front = work_precision::read_csv(work_precision::MEASURED_FRONT_CSV).unwrap();
+    for scene in ["burger-f2", "burger-f5", "gel-f2"] {
+        for measured in [false, true] {
+            assert!(
+                front
+                    .iter()
+                    .any(|p| p.scene == scene && p.variant.measured_pan == measured),
+                "{scene}, measured pan {measured}"
+            );
+        }
+    }
+    let mut text = Vec::new();
+    work_precision::write_csv(&front, &mut text).unwrap();
+    let again = work_precision::read_csv(std::str::from_utf8(&text).unwrap()).unwrap();
+    assert_eq!(again.len(), front.len());
+}
+
+/// Goal: a scene asking only for the core temperature at ±0.5 °C runs a cheaper way than the full
+/// default, and its core is within that budget of the full model at every output row.
+#[test]
+fn a_core_only_budget_runs_a_cheaper_way_within_budget() {
+    let mut scene = common::shipped("burger-f2.toml");
+    scene.budget = Some(ErrorBudget {
+        core_c: Some(0.5),
+        ..ErrorBudget::default()
+    });
+    let (chosen, choice) = work_precision::choose(&scene, false).unwrap();
+    let choice = choice.expect("a budget makes a choice");
+    println!("core ±0.5 °C: {choice}");
+    let full = simulate(&common::shipped("burger-f2.toml"), |_| {}).unwrap();
+    let cheap = simulate(&chosen, |_| {}).unwrap();
+    let front = work_precision::read_csv(work_precision::MEASURED_FRONT_CSV).unwrap();
+    let default_full = front
+        .iter()
+        .find(|p| {
+            p.scene == "burger-f2"
+                && p.variant.tier == Tier::Full
+                && !p.variant.measured_pan
+                && p.variant.mesh_factor == 1.0
+                && p.variant.time_factor == 1.0
+                && p.variant.integrator == hobtwin::scene::Integrator::Bdf2
+        })
+        .expect("the default run is in the table");
+    let chosen_point = work_precision::select(&front, "burger-f2", false, scene.budget.as_ref().unwrap()).unwrap();
+    assert!(
+        chosen_point.wall_median_s < default_full.wall_median_s,
+        "cheaper: {} vs {} s",
+        chosen_point.wall_median_s,
+        default_full.wall_median_s
+    );
+    let worst = cheap
+        .rows
+        .iter()
+        .zip(&full.rows)
+        .map(|(a, b)| (a.core_c - b.core_c).abs())
+        .fold(0.0, f64::max);
+    println!(
+        "its core against the full model: largest difference {worst:.3} °C over {} rows",
+        full.rows.len()
+    );
+    assert!(worst <= 0.5, "{worst} °C");
+}
+
+/// Goal: a budget nothing meets is an error that names the budget and the closest run.
+#[test]
+fn an_unmeetable_budget_is_refused_naming_the_closest_run() {
+    let mut scene = common::shipped("burger-f2.toml");
+    scene.budget = Some(ErrorBudget {
+        core_c: Some(1e-4),
+        ..ErrorBudget::default()
+    });
+    let err = work_precision::choose(&scene, false).unwrap_err();
+    let msg = err.to_string();
+    println!("{msg}");
+    assert!(matches!(err, SelectionError::Unmet { .. }));
+    assert!(msg.contains("core_c ≤ 0.0001") && msg.contains("closest"), "{msg}");
+    let mut unknown = scene.clone();
+    unknown.name = "no-such-scene".into();
+    assert!(matches!(
+        work_precision::choose(&unknown, false),
+        Err(SelectionError::NoFront(_))
+    ));
+}
