@@ -44,7 +44,8 @@ fn allocations_per_step(scene: hobtwin::Scene) -> f64 {
 
 /// Goal: once the model is built, a heat-only step allocates nothing on the heap: sparsity,
 /// symbolic factorisation, the Cholesky scratch and every buffer are made once. (The tiers with
-/// water and mechanics are measured and printed; they do not meet this yet.)
+/// water and mechanics are measured and printed; they do not meet this yet: faer's supernodal
+/// numeric LU allocates in each factorisation, and the mechanics solve its work vectors.)
 #[test]
 fn a_heat_only_step_allocates_nothing() {
     let burger = common::shipped("burger-f2.toml");
