@@ -739,42 +739,15 @@ impl Model {
         let core_band = [-1e-3, 1e-3].map(|dz| probe(0.0, (scene.core_probe_height_m() + dz).clamp(0.0, height)));
         let z2mm = probe(0.0, scene.probes.near_contact_height_m);
         let (flip_weights, flip_cell_weights) = flip_weights(&mesh);
-        let mut top = vec![0.0; n];
-        for f in mesh.faces.iter().filter(|f| f.kind == FaceKind::ProductTop) {
-            let coords = mesh.edge_coords(&f.nodes);
-            for (&s, &w) in GAUSS_3.points.iter().zip(GAUSS_3.weights) {
-                let p = edge_point(&coords, s);
-                let da = axisymmetric_measure(p.r, p.length_jacobian, w);
-                for a in 0..3 {
-                    top[f.nodes[a]] += p.shape[a] * da;
-                }
-            }
-        }
-        let top_area: f64 = top.iter().sum();
-        let top_weights = top
-            .iter()
-            .enumerate()
-            .filter(|(_, w)| **w != 0.0)
-            .map(|(i, w)| (i, w / top_area))
-            .collect();
-        let mut bottom = vec![0.0; n];
-        for c in &mesh.contact {
-            let coords = mesh.edge_coords(&c.product);
-            for (&s, &w) in GAUSS_3.points.iter().zip(GAUSS_3.weights) {
-                let p = edge_point(&coords, s);
-                let da = axisymmetric_measure(p.r, p.length_jacobian, w);
-                for a in 0..3 {
-                    bottom[c.product[a]] += p.shape[a] * da;
-                }
-            }
-        }
-        let bottom_area: f64 = bottom.iter().sum();
-        let bottom_weights = bottom
-            .iter()
-            .enumerate()
-            .filter(|(_, w)| **w != 0.0)
-            .map(|(i, w)| (i, w / bottom_area))
-            .collect();
+        let top_weights = face_mean_weights(
+            &mesh,
+            n,
+            mesh.faces
+                .iter()
+                .filter(|f| f.kind == FaceKind::ProductTop)
+                .map(|f| f.nodes),
+        );
+        let bottom_weights = face_mean_weights(&mesh, n, mesh.contact.iter().map(|c| c.product));
 
         let splitting = match (&scene.moisture, scene.time.coupling) {
             (Some(_), Coupling::Splitting) => {
@@ -2041,6 +2014,29 @@ impl Twin {
         s.product_enthalpy_at_placement_j = product_j;
         Ok(())
     }
+}
+
+/// The (node, weight) pairs whose weighted sum of a nodal field is its mean over `faces` (area
+/// weighted, axisymmetric), for `n` nodes.
+fn face_mean_weights(mesh: &Mesh, n: usize, faces: impl Iterator<Item = [usize; 3]>) -> Vec<(usize, f64)> {
+    let mut weight = vec![0.0; n];
+    for nodes in faces {
+        let coords = mesh.edge_coords(&nodes);
+        for (&s, &w) in GAUSS_3.points.iter().zip(GAUSS_3.weights) {
+            let p = edge_point(&coords, s);
+            let da = axisymmetric_measure(p.r, p.length_jacobian, w);
+            for a in 0..3 {
+                weight[nodes[a]] += p.shape[a] * da;
+            }
+        }
+    }
+    let area: f64 = weight.iter().sum();
+    weight
+        .iter()
+        .enumerate()
+        .filter(|(_, w)| **w != 0.0)
+        .map(|(i, w)| (i, w / area))
+        .collect()
 }
 
 /// One product node's new value as (product node, weight) pairs of old values.
