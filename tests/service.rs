@@ -220,17 +220,24 @@ async fn power_only_hob_drives_a_simulated_pan() {
     )
     .await
     .unwrap();
-    tokio::time::sleep(Duration::from_millis(200)).await;
-    // The emulator ended with `removed` and the rest after it: the hob's twin is gone, and its
-    // liveliness token.
-    let alive: Vec<_> = b
-        .liveliness()
-        .get(format!("{prefix}twin/h3/alive"))
-        .await
-        .unwrap()
-        .into_iter()
-        .collect();
-    assert!(alive.is_empty(), "the twin is still alive after removal");
+    // The emulator ended with `removed` and the rest after it: the hob's twin goes, and its
+    // liveliness token, once the service has taken the last samples (a few ticks; on a loaded
+    // machine longer: waited for up to 5 s).
+    let mut alive = 1;
+    for _ in 0..50 {
+        tokio::time::sleep(Duration::from_millis(100)).await;
+        alive = b
+            .liveliness()
+            .get(format!("{prefix}twin/h3/alive"))
+            .await
+            .unwrap()
+            .into_iter()
+            .count();
+        if alive == 0 {
+            break;
+        }
+    }
+    assert_eq!(alive, 0, "the twin is still alive 5 s after the rest ended");
     stop_tx.send(()).unwrap();
     let (report, a) = service.await.unwrap().unwrap();
     assert_eq!(report.hobs_served, 1);
