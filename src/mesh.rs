@@ -59,6 +59,17 @@ pub struct MeshSpec {
     pub pan_outer_radial: usize,
     /// Pan elements through the thickness.
     pub pan_axial: usize,
+    /// The 1D through-thickness tier: instead of the whole disc, a column on the axis one element
+    /// wide ([`column_width_m`]) whose side is a symmetry face (no heat, water or traction crosses
+    /// it), over a pan column of the same width. With nothing varying along r, every field is
+    /// exactly that of a 1D model along z; the 2D kernels solve it.
+    pub column: bool,
+}
+
+/// Width of the column of [`MeshSpec::column`] (m): a tenth of the product's height. Fields do not
+/// vary along r in the column, so the width only sets the elements' aspect ratio.
+pub fn column_width_m(product_height_m: f64) -> f64 {
+    0.1 * product_height_m
 }
 
 /// Dimensions of the two bodies (m).
@@ -272,7 +283,12 @@ impl Mesh {
     /// Builds the structured mesh of `geometry` with the resolution of `spec`.
     pub fn build(geometry: &Geometry, spec: &MeshSpec) -> Mesh {
         let (radius, height) = (geometry.product_radius_m, geometry.product_height_m);
-        let product_r = graded_breaks(0.0, radius, spec.product_radial, spec.product_radial_grading, false);
+        let product_r = if spec.column {
+            vec![0.0, column_width_m(height).min(radius)]
+        } else {
+            graded_breaks(0.0, radius, spec.product_radial, spec.product_radial_grading, false)
+        };
+        let product_columns = product_r.len() - 1;
         let product_z = graded_breaks(0.0, height, spec.product_axial, spec.product_axial_grading, true);
         let mut mesh = Mesh {
             nodes: Vec::new(),
@@ -292,7 +308,7 @@ impl Mesh {
 
         let pan_block = geometry.pan.map(|pan| {
             let mut r = product_r.clone();
-            if pan.radius_m > radius {
+            if pan.radius_m > radius && !spec.column {
                 let outer = graded_breaks(radius, pan.radius_m, spec.pan_outer_radial.max(1), 1.0, true);
                 r.extend_from_slice(&outer[1..]);
             }
@@ -305,14 +321,15 @@ impl Mesh {
                     nodes: block.bottom_edge(ie),
                     kind: FaceKind::PanBottom,
                 });
-                if ie >= spec.product_radial {
+                if ie >= product_columns {
                     mesh.faces.push(Face {
                         nodes: block.top_edge(ie),
                         kind: FaceKind::PanTopOuter,
                     });
                 }
             }
-            for je in 0..block.nz {
+            // A column's side is a symmetry face: no rim.
+            for je in (0..block.nz).filter(|_| !spec.column) {
                 mesh.faces.push(Face {
                     nodes: block.right_edge(je),
                     kind: FaceKind::PanRim,
@@ -339,7 +356,7 @@ impl Mesh {
                 pan: pan_block.as_ref().map(|b| b.top_edge(ie)),
             });
         }
-        for je in 0..product.nz {
+        for je in (0..product.nz).filter(|_| !spec.column) {
             mesh.faces.push(Face {
                 nodes: product.right_edge(je),
                 kind: FaceKind::ProductSide,
@@ -376,6 +393,7 @@ mod tests {
             product_radial_grading: 2.0,
             pan_outer_radial: 3,
             pan_axial: 2,
+            column: false,
         }
     }
 

@@ -350,6 +350,9 @@ pub struct MeshConfig {
     pub product_radial_grading: f64,
     pub pan_outer_radial: usize,
     pub pan_axial: usize,
+    /// Solve a column on the axis instead of the disc: the 1D through-thickness tier (see
+    /// [`MeshSpec::column`]); the radial counts are then unused.
+    pub column: bool,
 }
 
 impl Default for MeshConfig {
@@ -361,6 +364,7 @@ impl Default for MeshConfig {
             product_radial_grading: 3.0,
             pan_outer_radial: 4,
             pan_axial: 1,
+            column: false,
         }
     }
 }
@@ -374,6 +378,7 @@ impl MeshConfig {
             product_radial_grading: self.product_radial_grading,
             pan_outer_radial: self.pan_outer_radial,
             pan_axial: self.pan_axial,
+            column: self.column,
         }
     }
 }

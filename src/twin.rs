@@ -209,6 +209,10 @@ struct HobModel {
     /// (node, ∫N dΩ / V_pan, position of (node, sensor) in the matrix when the exact Jacobian
     /// is assembled; with Cholesky the rank-one sensor column is applied by Sherman–Morrison).
     power_distribution: Vec<(usize, f64, Option<usize>)>,
+    /// The share of the hob's power the modelled pan receives: 1, or the column's share of the
+    /// disc's volume in the 1D tier ([`crate::mesh::MeshSpec::column`]), where the control law
+    /// still reads as the whole hob's.
+    deposited_fraction: f64,
 }
 
 /// Positions of one contact face's matrix entries.
@@ -266,6 +270,9 @@ pub struct Model {
     splitting: Option<Splitting>,
     initial_water_kg_m3: f64,
     product_initial_mass_kg: f64,
+    /// The whole product's volume over the modelled one: 1, or the disc over the column in the
+    /// 1D tier; scales the extensive outputs (the absorbed energy) to the whole product.
+    product_volume_scale: f64,
     moisture: Option<MoistureModel>,
     solid: Option<SolidPart>,
 }
@@ -696,13 +703,22 @@ impl Model {
                     }
                 }
                 let volume: f64 = weights.iter().sum();
+                let deposited_fraction = match (&scene.pan, scene.mesh.column) {
+                    (
+                        PanConfig::Simulated {
+                            radius_m, thickness_m, ..
+                        },
+                        true,
+                    ) => volume / (std::f64::consts::PI * radius_m * radius_m * thickness_m),
+                    _ => 1.0,
+                };
                 let power_distribution = mesh
                     .pan_nodes
                     .clone()
                     .map(|i| {
                         (
                             i,
-                            weights[i] / volume,
+                            deposited_fraction * weights[i] / volume,
                             pattern
                                 .position(i, sensor)
                                 .filter(|_| solver_kind == LinearSolverKind::Lu),
@@ -718,6 +734,7 @@ impl Model {
                     efficiency: h.efficiency,
                     sensor_node: sensor,
                     power_distribution,
+                    deposited_fraction,
                 })
             }
             _ => None,
@@ -801,6 +818,11 @@ impl Model {
             solid,
             splitting,
             product_initial_mass_kg: product_volume_m3 * product_material.density_kg_m3(initial_water_kg_m3),
+            product_volume_scale: if scene.mesh.column {
+                std::f64::consts::PI * scene.product.radius_m.powi(2) * scene.product.height_m / product_volume_m3
+            } else {
+                1.0
+            },
             product_material,
             initial_water_kg_m3,
             unknowns,
@@ -1882,7 +1904,7 @@ impl Twin {
             z2mm_c: c(self.model.z2mm.value(t)),
             top_c: c(top),
             absorbed_energy_j: if since.is_some() {
-                product_j - s.product_enthalpy_at_placement_j
+                self.model.product_volume_scale * (product_j - s.product_enthalpy_at_placement_j)
             } else {
                 0.0
             },
@@ -2370,7 +2392,7 @@ fn assemble(
             .power(temps[hob.sensor_node]),
         };
         rates.hob_w = power;
-        rates.deposited_w = hob.efficiency * power;
+        rates.deposited_w = hob.efficiency * power * hob.deposited_fraction;
         work.power_column_active = slope != 0.0 && !exact;
         for &(node, w, position) in &hob.power_distribution {
             work.flux[node] -= hob.efficiency * power * w;

@@ -22,16 +22,24 @@ pub enum Tier {
     NoMechanics,
     /// Heat only, the water content held at its initial value.
     HeatOnly,
+    /// Heat and water on a column along the axis: 1D through the thickness, with no radial
+    /// effects — rim, side evaporation, dripping, the pan's uncovered ring — and the pan as the
+    /// column under it. No mechanics: a narrow column's shrinkage is not the disc's (its layers'
+    /// lateral strains are tied by the whole disc, not by their neighbours in a column).
+    #[value(name = "1d")]
+    #[serde(rename = "1d")]
+    Column,
 }
 
 impl Tier {
-    pub const ALL: [Tier; 3] = [Tier::Full, Tier::NoMechanics, Tier::HeatOnly];
+    pub const ALL: [Tier; 4] = [Tier::Full, Tier::NoMechanics, Tier::HeatOnly, Tier::Column];
 
     pub fn name(self) -> &'static str {
         match self {
             Tier::Full => "full",
             Tier::NoMechanics => "no-mechanics",
             Tier::HeatOnly => "heat-only",
+            Tier::Column => "1d",
         }
     }
 
@@ -46,6 +54,10 @@ impl Tier {
             }
             Tier::HeatOnly => {
                 s.moisture.take()?;
+                s.mechanics = None;
+            }
+            Tier::Column => {
+                s.mesh.column = true;
                 s.mechanics = None;
             }
         }
@@ -408,6 +420,7 @@ pub fn write_svg(points: &[Point], path: &std::path::Path) -> Result<(), String>
         Tier::Full => RGBColor(31, 119, 180),
         Tier::NoMechanics => RGBColor(255, 127, 14),
         Tier::HeatOnly => RGBColor(44, 160, 44),
+        Tier::Column => RGBColor(214, 39, 40),
     };
     for (row, scene) in scenes.iter().enumerate() {
         let mine: Vec<Point> = points.iter().filter(|p| p.scene == *scene).cloned().collect();

@@ -43,6 +43,7 @@ fn manufactured_l2_error(n: usize) -> f64 {
         product_radial_grading: 1.0,
         pan_outer_radial: 1,
         pan_axial: 1,
+        column: false,
     };
     let mesh = Mesh::build(
         &Geometry {

@@ -26,6 +26,7 @@ fn product_mesh() -> Mesh {
             product_radial_grading: 3.0,
             pan_outer_radial: 1,
             pan_axial: 1,
+            column: false,
         },
     )
 }

@@ -109,3 +109,60 @@ fn an_unmeetable_budget_is_refused_naming_the_closest_run() {
         Err(SelectionError::NoFront(_))
     ));
 }
+
+/// Goal: the 1D tier is a 1D model — every field of the column (pan and product) is the same at
+/// every radius of a height, to the discretisation (the water's control volumes take their
+/// boundary fluxes with the faces' FE weights: far below the field's variation along z) — and its
+/// energy and water balances close as the full model's do.
+#[test]
+fn the_column_tier_is_one_dimensional_and_conserves() {
+    let scene = Tier::Column.scene(&common::shipped("burger-f2.toml")).unwrap();
+    assert!(scene.mesh.column && scene.mechanics.is_none() && scene.moisture.is_some());
+    let mut twin = hobtwin::Twin::new(scene).unwrap();
+    twin.preheat_and_place().unwrap();
+    let inputs = hobtwin::Inputs::default();
+    let mut out = twin.outputs();
+    for _ in 0..60 {
+        out = twin.step(5.0, &inputs).unwrap();
+    }
+    println!(
+        "column at {} s: core {:.2} °C, weight loss {:.2} %, energy residual {:.1e}, water residual {:.1e}",
+        out.time_s, out.core_c, out.weight_loss_pct, out.energy_residual_fraction, out.water_residual_fraction
+    );
+    let nodes = twin.snapshot();
+    let range = |f: &dyn Fn(&hobtwin::twin::NodeSample) -> f64| {
+        let v: Vec<f64> = nodes
+            .iter()
+            .filter(|n| n.body == hobtwin::mesh::Body::Product)
+            .map(f)
+            .collect();
+        v.iter().cloned().fold(f64::NEG_INFINITY, f64::max) - v.iter().cloned().fold(f64::INFINITY, f64::min)
+    };
+    let (axial_t, axial_w) = (range(&|n| n.temperature_c), range(&|n| n.water_kg_m3));
+    let (mut radial_t, mut radial_w) = (0.0f64, 0.0f64);
+    for n in &nodes {
+        let axis = nodes
+            .iter()
+            .find(|a| a.r_m == 0.0 && a.z_m == n.z_m && a.body == n.body)
+            .expect("every height has a node on the axis");
+        radial_t = radial_t.max((n.temperature_c - axis.temperature_c).abs());
+        if n.body == hobtwin::mesh::Body::Product {
+            radial_w = radial_w.max((n.water_kg_m3 - axis.water_kg_m3).abs());
+        }
+    }
+    println!(
+        "variation along r / along z: temperature {radial_t:.2e} / {axial_t:.1} K, water {radial_w:.2e} / {axial_w:.1} kg/m³"
+    );
+    assert!(radial_t < 1e-3 * axial_t, "temperature varies along r by {radial_t} K");
+    assert!(radial_w < 1e-2 * axial_w, "water varies along r by {radial_w} kg/m³");
+    assert!(
+        out.energy_residual_fraction.abs() < 1e-5,
+        "{}",
+        out.energy_residual_fraction
+    );
+    assert!(
+        out.water_residual_fraction.abs() < 1e-6,
+        "{}",
+        out.water_residual_fraction
+    );
+}
