@@ -44,7 +44,8 @@ pub struct HeatKernel {
     /// model holds it in its control volumes and the element keeps only the dry solid's share.
     pub water_enthalpy: bool,
     /// Compute the Jacobian; false when the caller reuses an earlier factorisation and needs the
-    /// residual only (the Jacobian is then left zero).
+    /// residual only (the Jacobian is then left as it was). Its water columns are computed only
+    /// with `exact_jacobian` (they are zero otherwise).
     pub jacobian: bool,
 }
 
@@ -104,8 +105,12 @@ pub fn element_heat_on(
 ) {
     out.enthalpy_moment.fill(0.0);
     out.conduction.fill(0.0);
-    out.jacobian.fill(0.0);
+    if kernel.jacobian {
+        out.jacobian.fill(0.0);
+    }
     let exact = if kernel.exact_jacobian { 1.0 } else { 0.0 };
+    // The water columns are non-zero only with the exact Jacobian (∂k/∂c_w).
+    let water_columns = kernel.jacobian && kernel.exact_jacobian;
     for q in 0..9 {
         let (p, dv) = (&storage.points[q], storage.measure[q]);
         let (pc, dvc) = (&conduction.points[q], conduction.measure[q]);
@@ -139,7 +144,11 @@ pub fn element_heat_on(
                 let (nj, gj) = (p.shape[j], pc.gradient[j]);
                 out.jacobian[(i, j)] +=
                     cap * ni * nj + k * (gi[0] * gj[0] + gi[1] * gj[1]) + dk_dt * nj * grad_t_dot_gi;
-                out.jacobian[(i, 9 + j)] += dk_dc * nj * grad_t_dot_gi;
+            }
+            if water_columns {
+                for j in 0..9 {
+                    out.jacobian[(i, 9 + j)] += dk_dc * p.shape[j] * grad_t_dot_gi;
+                }
             }
         }
     }
