@@ -110,6 +110,18 @@ impl Material {
                 let kw = water::CONDUCTIVITY_W_MK;
                 // Eq. 22 over the two phases: parallel (Eq. 19) and series bounds.
                 let k_parallel = phi_s * kp + phi_w * kw;
+                if conductivity_g == 0.0 {
+                    // The parallel model alone (Table 1's g = 0): the series bound's divisions
+                    // were half this function's cost, for a term multiplied by zero.
+                    return ThermalState {
+                        enthalpy_j_m3: dry_density_kg_m3 * hs + c_w * hw,
+                        heat_capacity_j_m3k: dry_density_kg_m3 * cs + c_w * cw,
+                        enthalpy_per_water_j_kg: hw,
+                        conductivity_w_mk: k_parallel,
+                        conductivity_slope_w_mk2: phi_s * dkp,
+                        conductivity_water_slope: (kw - kp) / rho_w,
+                    };
+                }
                 let series_inv = phi_s / kp + phi_w / kw;
                 let k_series = 1.0 / series_inv;
                 let g = conductivity_g;
