@@ -573,19 +573,25 @@ fn run_work_precision(args: WorkPrecisionArgs) -> Result<()> {
         args.scenes.len(),
         config.repeats
     );
+    let write = |points: &[wp::Point]| -> Result<()> {
+        let mut out =
+            BufWriter::new(File::create(&args.csv).with_context(|| format!("creating {}", args.csv.display()))?);
+        wp::write_csv(points, &mut out)
+            .and_then(|_| out.flush())
+            .with_context(|| format!("writing {}", args.csv.display()))
+    };
     let mut points = Vec::new();
     for path in &args.scenes {
         let scene = Scene::load(path)?;
         points.extend(
             wp::sweep(&scene, &config, |line| eprintln!("  {line}")).with_context(|| format!("sweeping {path}"))?,
         );
+        // After each scene, so that a long sweep that stops keeps what it measured.
+        write(&points)?;
     }
-    let mut out = BufWriter::new(File::create(&args.csv).with_context(|| format!("creating {}", args.csv.display()))?);
-    wp::write_csv(&points, &mut out)
-        .and_then(|_| out.flush())
-        .with_context(|| format!("writing {}", args.csv.display()))?;
     wp::write_svg(&points, &args.svg).map_err(|e| anyhow::anyhow!(e))?;
     emit(&wp::front_table(&points))?;
+    emit(&format!("Speed targets (issue #8):\n{}", wp::targets_table(&points)))?;
     eprintln!("wrote {} and {}", args.csv.display(), args.svg.display());
     Ok(())
 }

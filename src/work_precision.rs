@@ -140,6 +140,10 @@ pub struct Point {
     pub repeats: usize,
     /// Against the reference, in [`OUTPUTS`] order.
     pub errors: [f64; 6],
+    /// The core's largest difference from the same tier's finest run with the same pan in the
+    /// sweep (largest mesh factor, then time factor, BDF2) (°C): the run's discretisation error,
+    /// without what the tier drops.
+    pub core_c_tier_error: f64,
 }
 
 /// The sweep's grid.
@@ -198,32 +202,40 @@ fn timed<T>(
 /// line per run.
 pub fn sweep(scene: &Scene, config: &SweepConfig, mut log: impl FnMut(&str)) -> Result<Vec<Point>, TwinError> {
     // The reference writes a row every second: its pan sensor drives the measured-pan runs.
-    let mut reference_scene = scene
-        .refined_in(Refinement::Mesh, config.reference_mesh_factor)
-        .refined_in(Refinement::Time, config.reference_time_factor);
-    reference_scene.output_interval_s = 1.0;
+    // The finest runs are the least robust (issue #9): where one fails, the refinement in time is
+    // halved (down to the scene's steps), then the mesh's lowered by 0.5 (not below the sweep's
+    // finest mesh), and the sweep says so.
+    let finest_mesh = config.mesh_factors.iter().cloned().fold(1.0, f64::max);
     let started = Instant::now();
-    let mut time_factor = config.reference_time_factor;
+    let (mut mesh_factor, mut time_factor) = (config.reference_mesh_factor, config.reference_time_factor);
     let reference = loop {
+        let mut reference_scene = scene
+            .refined_in(Refinement::Mesh, mesh_factor)
+            .refined_in(Refinement::Time, time_factor);
+        reference_scene.output_interval_s = 1.0;
         match simulate(&reference_scene, |_| {}) {
             Ok(r) => break r,
-            // The finest runs are the least robust (issue #9): halve the refinement in time.
-            Err(e) if time_factor > 1.0 => {
+            Err(e) => {
+                let next = if time_factor > 1.0 {
+                    Some((mesh_factor, time_factor / 2.0))
+                } else if mesh_factor - 0.5 >= finest_mesh {
+                    Some((mesh_factor - 0.5, config.reference_time_factor))
+                } else {
+                    None
+                };
+                let Some((m, t)) = next else { return Err(e) };
                 log(&format!(
-                    "{}: reference with steps ÷{time_factor} failed ({e}); trying ÷{}",
-                    scene.name,
-                    time_factor / 2.0
+                    "{}: reference at mesh ×{mesh_factor}, steps ÷{time_factor} failed ({e}); trying mesh ×{m}, steps ÷{t}",
+                    scene.name
                 ));
-                reference_scene = reference_scene.refined_in(Refinement::Time, 0.5);
-                time_factor /= 2.0;
+                (mesh_factor, time_factor) = (m, t);
             }
-            Err(e) => return Err(e),
         }
     };
     log(&format!(
         "{}: reference (full, mesh ×{}, steps ÷{}): {} unknowns, {} steps, {:.1} s",
         scene.name,
-        config.reference_mesh_factor,
+        mesh_factor,
         time_factor,
         reference.unknowns,
         reference.steps,
@@ -246,6 +258,8 @@ pub fn sweep(scene: &Scene, config: &SweepConfig, mut log: impl FnMut(&str)) -> 
             continue;
         };
         for &measured_pan in &config.measured_pan {
+            let group_start = points.len();
+            let mut group_rows: Vec<Vec<Row>> = Vec::new();
             for &mesh_factor in &config.mesh_factors {
                 for &time_factor in &config.time_factors {
                     for &integrator in &config.integrators {
@@ -289,6 +303,7 @@ pub fn sweep(scene: &Scene, config: &SweepConfig, mut log: impl FnMut(&str)) -> 
                             wall_median_s: wall,
                             repeats,
                             errors: errors(&rows, &by_time),
+                            core_c_tier_error: f64::NAN,
                         };
                         log(&format!(
                             "{}: {:<12} {:<9} mesh ×{:<4} steps ÷{:<4} {:<15} {:>5} unknowns {:>8.4} s  core err {:.3} °C",
@@ -303,7 +318,25 @@ pub fn sweep(scene: &Scene, config: &SweepConfig, mut log: impl FnMut(&str)) -> 
                             point.errors[0]
                         ));
                         points.push(point);
+                        group_rows.push(rows);
                     }
+                }
+            }
+            // Each run's core against the group's finest run.
+            let group = &mut points[group_start..];
+            let finest = (0..group.len()).max_by(|&a, &b| {
+                let key = |p: &Point| {
+                    let v = &p.variant;
+                    (v.mesh_factor, v.time_factor, v.integrator == Integrator::Bdf2)
+                };
+                key(&group[a])
+                    .partial_cmp(&key(&group[b]))
+                    .unwrap_or(std::cmp::Ordering::Equal)
+            });
+            if let Some(finest) = finest {
+                let finest_rows: HashMap<i64, Row> = group_rows[finest].iter().map(|r| (time_key(r.t_s), *r)).collect();
+                for (p, rows) in group.iter_mut().zip(&group_rows) {
+                    p.core_c_tier_error = errors(rows, &finest_rows)[0];
                 }
             }
         }
@@ -338,7 +371,7 @@ pub fn pareto_front(points: &[Point], output: usize) -> Vec<usize> {
 pub fn write_csv(points: &[Point], out: &mut impl std::io::Write) -> std::io::Result<()> {
     writeln!(
         out,
-        "scene,tier,measured_pan,mesh_factor,time_factor,integrator,unknowns,steps,wall_median_s,repeats,{}",
+        "scene,tier,measured_pan,mesh_factor,time_factor,integrator,unknowns,steps,wall_median_s,repeats,{},core_c_tier_error",
         OUTPUTS.map(|o| format!("{o}_error")).join(",")
     )?;
     for p in points {
@@ -346,6 +379,7 @@ pub fn write_csv(points: &[Point], out: &mut impl std::io::Write) -> std::io::Re
         let errors: Vec<String> = p
             .errors
             .iter()
+            .chain(std::iter::once(&p.core_c_tier_error))
             .map(|e| if e.is_nan() { "NaN".into() } else { format!("{e:.6}") })
             .collect();
         writeln!(
@@ -365,6 +399,60 @@ pub fn write_csv(points: &[Point], out: &mut impl std::io::Write) -> std::io::Re
         )?;
     }
     Ok(())
+}
+
+/// Issue #8's speed targets on burger-f2 (660 s cooked, release, one core): the full model
+/// within 0.2 °C of the converged core in ≤ 0.25 s; the heat-only tier in ≤ 20 ms; the 1D tier
+/// in ≤ 2 ms — the cheaper tiers at the same discretisation accuracy (core within 0.2 °C of the
+/// tier's own finest run), so that a coarse mesh does not meet them by being wrong.
+/// (tier, target wall (s)).
+pub const SPEED_TARGETS: [(Tier, f64); 3] = [(Tier::Full, 0.25), (Tier::HeatOnly, 0.020), (Tier::Column, 0.002)];
+
+/// The core accuracy of [`SPEED_TARGETS`] (°C).
+pub const SPEED_TARGET_CORE_C: f64 = 0.2;
+
+/// The speed targets against the sweep: for each, the cheapest run of the tier of burger-f2 with
+/// each pan within [`SPEED_TARGET_CORE_C`] (of the converged full model for the full tier, of the
+/// tier's finest run otherwise), its wall time and errors, met or not.
+pub fn targets_table(points: &[Point]) -> String {
+    let mut s = String::new();
+    let accuracy = |p: &Point| {
+        if p.variant.tier == Tier::Full {
+            p.errors[0]
+        } else {
+            p.core_c_tier_error
+        }
+    };
+    for (tier, target_s) in SPEED_TARGETS {
+        for measured in [false, true] {
+            let best = points
+                .iter()
+                .filter(|p| p.scene == "burger-f2" && p.variant.tier == tier && p.variant.measured_pan == measured)
+                .filter(|p| accuracy(p) <= SPEED_TARGET_CORE_C)
+                .min_by(|a, b| a.wall_median_s.total_cmp(&b.wall_median_s));
+            let pan = if measured { "measured pan" } else { "simulated pan" };
+            let goal = if tier == Tier::Full {
+                format!("core within {SPEED_TARGET_CORE_C} °C of converged in ≤ {target_s} s")
+            } else {
+                format!("core within {SPEED_TARGET_CORE_C} °C of its finest run in ≤ {target_s} s")
+            };
+            s += &match best {
+                Some(p) => format!(
+                    "burger-f2 {} ({pan}), {goal}: {:.4} s (mesh ×{} steps ÷{} {:?}; core {:.3} °C from its finest, {:.3} °C from the converged full model) — {}\n",
+                    tier.name(),
+                    p.wall_median_s,
+                    p.variant.mesh_factor,
+                    p.variant.time_factor,
+                    p.variant.integrator,
+                    p.core_c_tier_error,
+                    p.errors[0],
+                    if p.wall_median_s <= target_s { "met" } else { "NOT met" }
+                ),
+                None => format!("burger-f2 {} ({pan}), {goal}: no run in the sweep — NOT met\n", tier.name()),
+            };
+        }
+    }
+    s
 }
 
 /// The Pareto fronts as a text table.
@@ -557,7 +645,8 @@ pub fn read_csv(text: &str) -> Result<Vec<Point>, String> {
         .map(|(k, line)| {
             let bad = |what: &str| format!("work-precision table, line {}: {what}: '{line}'", k + 2);
             let f: Vec<&str> = line.split(',').collect();
-            if f.len() != 10 + OUTPUTS.len() {
+            // The tier's own error is the last column (absent in tables before it was measured).
+            if f.len() != 10 + OUTPUTS.len() && f.len() != 11 + OUTPUTS.len() {
                 return Err(bad("wrong number of columns"));
             }
             let num = |i: usize| {
@@ -582,6 +671,11 @@ pub fn read_csv(text: &str) -> Result<Vec<Point>, String> {
                 wall_median_s: num(8)?,
                 repeats: num(9)? as usize,
                 errors,
+                core_c_tier_error: if f.len() > 10 + OUTPUTS.len() {
+                    num(10 + OUTPUTS.len())?
+                } else {
+                    f64::NAN
+                },
             })
         })
         .collect()
@@ -720,7 +814,32 @@ mod tests {
             wall_median_s: wall,
             repeats: 1,
             errors: [error; 6],
+            core_c_tier_error: error,
         }
+    }
+
+    #[test]
+    fn a_speed_target_is_met_only_within_its_accuracy_and_time() {
+        let run = |tier: Tier, wall: f64, error: f64, tier_error: f64| Point {
+            scene: "burger-f2".into(),
+            variant: Variant {
+                tier,
+                ..point(0.0, 0.0).variant
+            },
+            core_c_tier_error: tier_error,
+            ..point(wall, error)
+        };
+        // The fast full run misses 0.2 °C; the slower one within it misses 0.25 s.
+        let table = targets_table(&[run(Tier::Full, 0.1, 0.3, 0.0), run(Tier::Full, 0.3, 0.1, 0.0)]);
+        let full = table.lines().next().unwrap();
+        assert!(full.contains("0.3000 s") && full.ends_with("NOT met"), "{full}");
+        // A cheap tier is judged on its own discretisation error, not on what it drops.
+        let table = targets_table(&[
+            run(Tier::HeatOnly, 0.001, 5.0, 0.5),
+            run(Tier::HeatOnly, 0.015, 5.0, 0.1),
+        ]);
+        let heat = table.lines().find(|l| l.contains("heat-only (simulated pan)")).unwrap();
+        assert!(heat.contains("0.0150 s") && heat.ends_with("— met"), "{heat}");
     }
 
     #[test]
