@@ -152,7 +152,7 @@ struct WorkPrecisionArgs {
     #[arg(long, value_enum, value_delimiter = ',', default_values_t = hobtwin::work_precision::Tier::ALL.to_vec())]
     tiers: Vec<hobtwin::work_precision::Tier>,
     /// Elements per direction relative to the scene.
-    #[arg(long, value_delimiter = ',', default_values_t = vec![0.5, 1.0, 2.0])]
+    #[arg(long, value_delimiter = ',', default_values_t = vec![0.5, 0.75, 1.0, 1.5, 2.0])]
     mesh: Vec<f64>,
     /// 1/Δt relative to the scene.
     #[arg(long, value_delimiter = ',', default_values_t = vec![0.5, 1.0, 2.0])]
@@ -168,10 +168,10 @@ struct WorkPrecisionArgs {
     #[arg(long, default_value_t = 4.0)]
     reference_time: f64,
     /// Timed repeats per run (the median is reported).
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = 5)]
     repeats: usize,
     /// Runs slower than this (s) are not repeated.
-    #[arg(long, default_value_t = 2.0)]
+    #[arg(long, default_value_t = 1.0)]
     max_timed_s: f64,
     #[arg(long, default_value = "docs/work-precision.csv")]
     csv: PathBuf,

@@ -167,13 +167,13 @@ impl Default for SweepConfig {
         SweepConfig {
             tiers: Tier::ALL.to_vec(),
             measured_pan: vec![false, true],
-            mesh_factors: vec![0.5, 1.0, 2.0],
+            mesh_factors: vec![0.5, 0.75, 1.0, 1.5, 2.0],
             time_factors: vec![0.5, 1.0, 2.0],
             integrators: vec![Integrator::Bdf2, Integrator::BackwardEuler],
             reference_mesh_factor: 3.0,
             reference_time_factor: 4.0,
-            repeats: 3,
-            max_timed_s: 2.0,
+            repeats: 5,
+            max_timed_s: 1.0,
         }
     }
 }

@@ -89,6 +89,37 @@ fn a_core_only_budget_runs_a_cheaper_way_within_budget() {
     assert!(worst <= 0.5, "{worst} °C");
 }
 
+/// Goal: where radial effects do not matter for the requested output — the rigid gel's core —
+/// a core-only budget of ±0.5 °C runs the 1D tier (ten times cheaper than the full model), and its
+/// core is within that budget of the full model (refined ×2, nearer the converged one) at every row.
+#[test]
+fn a_core_only_budget_runs_the_1d_tier_where_radial_effects_do_not_matter() {
+    let mut scene = common::shipped("gel-f2.toml");
+    scene.budget = Some(ErrorBudget {
+        core_c: Some(0.5),
+        ..ErrorBudget::default()
+    });
+    let (chosen, choice) = work_precision::choose(&scene, false).unwrap();
+    println!("gel, core ±0.5 °C: {}", choice.unwrap());
+    assert!(
+        chosen.mesh.column && chosen.mechanics.is_none(),
+        "the 1D tier is chosen"
+    );
+    let cheap = simulate(&chosen, |_| {}).unwrap();
+    let full = simulate(&common::shipped("gel-f2.toml").refined(2.0), |_| {}).unwrap();
+    let at = |rows: &[hobtwin::simulate::Row], t: f64| rows.iter().find(|r| (r.t_s - t).abs() < 1e-6).map(|r| r.core_c);
+    let worst = cheap
+        .rows
+        .iter()
+        .filter_map(|r| at(&full.rows, r.t_s).map(|f| (r.core_c - f).abs()))
+        .fold(0.0, f64::max);
+    println!(
+        "its core against the full model ×2: largest difference {worst:.3} °C; wall {:.3} s against {:.3} s",
+        cheap.wall_time_s, full.wall_time_s
+    );
+    assert!(worst <= 0.5, "{worst} °C");
+}
+
 /// Goal: a budget nothing meets is an error that names the budget and the closest run.
 #[test]
 fn an_unmeetable_budget_is_refused_naming_the_closest_run() {
