@@ -622,6 +622,14 @@ impl Scene {
             }
             c.positive("mechanics.newton_tolerance_m", m.newton_tolerance_m);
             c.positive("mechanics.update_interval_s", m.update_interval_s);
+            if self.mesh.column {
+                c.fail(
+                    "mesh.column",
+                    "a column (the 1D tier) has no shrinkage to solve: a narrow column's layers shrink against their \
+                     neighbours, not against the disc (docs/model.md); remove [mechanics] or the column"
+                        .into(),
+                );
+            }
         }
         if let Some(z) = self.probes.core_height_m {
             c.range("probes.core_height_m", z, 0.0, p.height_m);

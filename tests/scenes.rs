@@ -72,6 +72,17 @@ fn non_positive_time_step_is_refused() {
 }
 
 #[test]
+fn a_column_with_mechanics_is_refused_naming_why() {
+    let text = burger_text().replace("[mesh]\n", "[mesh]\ncolumn = true\n");
+    assert!(text.contains("column = true"), "the burger scene has a [mesh] table");
+    let msg = refused(&text);
+    assert!(
+        msg.contains("mesh.column") && msg.contains("remove [mechanics]"),
+        "{msg}"
+    );
+}
+
+#[test]
 fn missing_file_is_refused_naming_it() {
     let msg = Scene::load("twin-config/no-such-scene.toml").unwrap_err().to_string();
     assert!(
