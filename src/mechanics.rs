@@ -84,14 +84,54 @@ impl From<SolverError> for MechanicsError {
     }
 }
 
+/// A per-iteration history held inline, so that a solve allocates nothing: the first
+/// [`IterationHistory::CAPACITY`] values are kept (a solve stops at 30 iterations by default).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IterationHistory {
+    values: [f64; IterationHistory::CAPACITY],
+    len: usize,
+}
+
+impl IterationHistory {
+    pub const CAPACITY: usize = 32;
+
+    fn push(&mut self, v: f64) {
+        if self.len < Self::CAPACITY {
+            self.values[self.len] = v;
+            self.len += 1;
+        }
+    }
+
+    fn pop(&mut self) {
+        self.len = self.len.saturating_sub(1);
+    }
+
+    pub fn as_slice(&self) -> &[f64] {
+        &self.values[..self.len]
+    }
+
+    pub fn last(&self) -> Option<f64> {
+        self.as_slice().last().copied()
+    }
+}
+
+impl Default for IterationHistory {
+    fn default() -> Self {
+        IterationHistory {
+            values: [0.0; Self::CAPACITY],
+            len: 0,
+        }
+    }
+}
+
 /// What one equilibrium solve did.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct SolveReport {
     pub iterations: usize,
     /// Largest displacement update of each iteration (m).
-    pub updates_m: Vec<f64>,
+    pub updates_m: IterationHistory,
     /// Euclidean norm of the free residual before each iteration (N).
-    pub residual_norms: Vec<f64>,
+    pub residual_norms: IterationHistory,
     /// Iterations whose tangent was indefinite (solved by LU instead of Cholesky).
     pub indefinite_tangents: usize,
     /// Numeric factorisations of the tangent.
@@ -147,6 +187,13 @@ pub struct SolidModel {
 pub struct SolidWork {
     values: Vec<f64>,
     residual: Vec<f64>,
+    /// Scratch of a solve (a trial displacement and a free update) and of a continuation (the
+    /// equilibrium before an increment and the increment's growth): made once, so that an
+    /// equilibrium update allocates nothing.
+    trial: Vec<f64>,
+    update: Vec<f64>,
+    saved: Vec<f64>,
+    target_growth: Vec<f64>,
     solver: SparseSolver,
     /// Built on the first indefinite tangent.
     lu: Option<SparseSolver>,
@@ -162,6 +209,10 @@ impl SolidWork {
         SolidWork {
             values: self.values.clone(),
             residual: self.residual.clone(),
+            trial: self.trial.clone(),
+            update: self.update.clone(),
+            saved: self.saved.clone(),
+            target_growth: self.target_growth.clone(),
             solver: self.solver.fork(),
             lu: self.lu.as_ref().map(SparseSolver::fork),
             factored: self.factored,
@@ -334,6 +385,10 @@ impl SolidModel {
         SolidWork {
             values: vec![0.0; self.pattern.nonzeros()],
             residual: vec![0.0; self.pattern.dimension()],
+            trial: vec![0.0; self.displacement_len()],
+            update: vec![0.0; self.free_unknowns()],
+            saved: vec![0.0; self.displacement_len()],
+            target_growth: vec![0.0; self.product_node_count],
             solver: SparseSolver::new(self.symbolic.clone()),
             lu: None,
             factored: false,
@@ -502,8 +557,41 @@ impl SolidModel {
         settings: NewtonSettings,
     ) -> Result<SolveReport, MechanicsError> {
         let mut report = SolveReport::default();
-        let mut trial = u.to_vec();
-        let mut update = vec![0.0; self.free_unknowns()];
+        // The scratch is taken out of the work space for the solve (the assembly borrows it too).
+        let mut trial = std::mem::take(&mut work.trial);
+        let mut update = std::mem::take(&mut work.update);
+        trial.resize(u.len(), 0.0);
+        trial.copy_from_slice(u);
+        update.resize(self.free_unknowns(), 0.0);
+        let result = self.solve_with(
+            law,
+            growth,
+            temperature_k,
+            u,
+            work,
+            settings,
+            &mut report,
+            &mut trial,
+            &mut update,
+        );
+        work.trial = trial;
+        work.update = update;
+        result.map(|()| report)
+    }
+
+    #[allow(clippy::too_many_arguments)] // `solve`'s arguments and its scratch
+    fn solve_with(
+        &self,
+        law: &SolidLaw,
+        growth: &[f64],
+        temperature_k: &[f64],
+        u: &mut [f64],
+        work: &mut SolidWork,
+        settings: NewtonSettings,
+        report: &mut SolveReport,
+        trial: &mut [f64],
+        update: &mut [f64],
+    ) -> Result<(), MechanicsError> {
         // With `reuse_tangent`, the factorisation of an earlier tangent is kept while the updates
         // contract (modified Newton); a stalling update
         // brings a fresh tangent. Each trial assembly is the next iteration's residual (and
@@ -515,14 +603,14 @@ impl SolidModel {
         let mut it = 0;
         while it < settings.max_iterations {
             if need_tangent {
-                self.factorize(work, &mut report)?;
+                self.factorize(work, report)?;
                 fresh = true;
             }
             report
                 .residual_norms
                 .push(work.residual.iter().map(|r| r * r).sum::<f64>().sqrt());
             update.copy_from_slice(&work.residual);
-            self.solve_factored(work, &mut update);
+            self.solve_factored(work, update);
             if update.iter().any(|v| !v.is_finite()) {
                 return Err(MechanicsError::Solver("the tangent is singular".into()));
             }
@@ -545,7 +633,7 @@ impl SolidModel {
                         trial[p] -= step * update[*g];
                     }
                 }
-                match self.assemble(law, &trial, growth, temperature_k, work, next_tangent) {
+                match self.assemble(law, trial, growth, temperature_k, work, next_tangent) {
                     Ok(_) => {
                         last_error = None;
                         break;
@@ -559,12 +647,12 @@ impl SolidModel {
             if let Some(e) = last_error {
                 return Err(e);
             }
-            u.copy_from_slice(&trial);
+            u.copy_from_slice(trial);
             it += 1;
             report.iterations = it;
             report.updates_m.push(step * largest);
             if step == 1.0 && last {
-                return Ok(report);
+                return Ok(());
             }
             previous = step * largest;
             need_tangent = next_tangent;
@@ -572,7 +660,7 @@ impl SolidModel {
         }
         Err(MechanicsError::NotConverged {
             iterations: settings.max_iterations,
-            update_m: report.updates_m.last().copied().unwrap_or(f64::NAN),
+            update_m: report.updates_m.last().unwrap_or(f64::NAN),
         })
     }
 
@@ -618,21 +706,52 @@ impl SolidModel {
         work: &mut SolidWork,
         settings: NewtonSettings,
     ) -> Result<(usize, SolveReport), MechanicsError> {
+        // The tangent of the last solve is tried first (kept while the updates contract); a forked
+        // twin carries it (`SolidWork::fork`), so it continues identically.
+        let mut saved = std::mem::take(&mut work.saved);
+        let mut target_growth = std::mem::take(&mut work.target_growth);
+        saved.resize(u.len(), 0.0);
+        target_growth.resize(growth.len(), 0.0);
+        let result = self.continue_with(
+            law,
+            from_growth,
+            growth,
+            temperature_k,
+            u,
+            work,
+            settings,
+            &mut saved,
+            &mut target_growth,
+        );
+        work.saved = saved;
+        work.target_growth = target_growth;
+        result
+    }
+
+    #[allow(clippy::too_many_arguments)] // `solve_continued`'s arguments and its scratch
+    fn continue_with(
+        &self,
+        law: &SolidLaw,
+        from_growth: &[f64],
+        growth: &[f64],
+        temperature_k: &[f64],
+        u: &mut [f64],
+        work: &mut SolidWork,
+        settings: NewtonSettings,
+        saved: &mut [f64],
+        target_growth: &mut [f64],
+    ) -> Result<(usize, SolveReport), MechanicsError> {
         let mut done = 0.0;
         let mut increment = 1.0f64;
         let mut increments = 0;
         let (mut total_iterations, mut total_factorizations, mut total_indefinite) = (0, 0, 0);
-        // The tangent of the last solve is tried first (kept while the updates contract); a forked
-        // twin carries it (`SolidWork::fork`), so it continues identically.
-        let mut saved = u.to_vec();
-        let mut target_growth = growth.to_vec();
         loop {
             let target = (done + increment).min(1.0);
             for ((t, f), g) in target_growth.iter_mut().zip(from_growth).zip(growth) {
                 *t = f + target * (g - f);
             }
             saved.copy_from_slice(u);
-            match self.solve(law, &target_growth, temperature_k, u, work, settings) {
+            match self.solve(law, target_growth, temperature_k, u, work, settings) {
                 Ok(mut report) => {
                     increments += 1;
                     done = target;
@@ -649,7 +768,7 @@ impl SolidModel {
                     increment = (2.0 * increment).min(1.0);
                 }
                 Err(e) => {
-                    u.copy_from_slice(&saved);
+                    u.copy_from_slice(saved);
                     increment *= 0.5;
                     if increment < 1.0 / 4096.0 {
                         return Err(e);
@@ -685,12 +804,19 @@ impl SolidModel {
 
     /// Current positions of every mesh node: product nodes displaced by `u`, the pan's unchanged.
     pub fn current_positions(&self, mesh: &Mesh, u: &[f64]) -> Vec<[f64; 2]> {
-        let mut nodes = mesh.nodes.clone();
+        let mut nodes = Vec::new();
+        self.current_positions_into(mesh, u, &mut nodes);
+        nodes
+    }
+
+    /// [`SolidModel::current_positions`] into `nodes`, reusing its storage.
+    pub fn current_positions_into(&self, mesh: &Mesh, u: &[f64], nodes: &mut Vec<[f64; 2]>) {
+        nodes.clear();
+        nodes.extend_from_slice(&mesh.nodes);
         for p in 0..self.product_node_count {
             let n = self.first_product_node + p;
             nodes[n] = [mesh.nodes[n][0] + u[2 * p], mesh.nodes[n][1] + u[2 * p + 1]];
         }
-        nodes
     }
 
     /// Deformed position of global node `n` for displacement `u`.

@@ -1032,6 +1032,11 @@ struct Workspace {
     need_jacobian: bool,
     split: Option<SplitWork>,
     solid: Option<SolidWork>,
+    /// The mechanics update's inputs (temperature and growth by product node) and the equilibrium
+    /// it started from: made once, so that the update allocates nothing.
+    solid_temperature_k: Vec<f64>,
+    solid_growth: Vec<f64>,
+    solid_equilibrium: Vec<f64>,
     /// Water leaving each control volume as vapour (boiling inside it, evaporation from its faces)
     /// at the last assembly (kg/s).
     vapour_rate_kg_s: Vec<f64>,
@@ -1057,6 +1062,9 @@ impl Workspace {
             current_geometry: Vec::new(),
             current_geometry_version: None,
             solid: model.solid.as_ref().map(|sp| sp.model.work()),
+            solid_temperature_k: Vec::with_capacity(model.mesh.product_nodes.len()),
+            solid_growth: Vec::with_capacity(model.mesh.product_nodes.len()),
+            solid_equilibrium: Vec::with_capacity(model.solid.as_ref().map_or(0, |sp| sp.model.displacement_len())),
             vapour_rate_kg_s: vec![0.0; model.moisture.as_ref().map_or(0, |m| m.grid.volume_m3.len())],
             split: model.splitting.as_ref().map(|sp| SplitWork {
                 heat_rhs: vec![0.0; sp.heat_pattern.dimension()],
@@ -1763,20 +1771,24 @@ impl Twin {
         let first = nodes.start;
         let phi0 = self.model.scene.product.water_volume_fraction;
         let c0 = self.model.initial_water_kg_m3;
-        let temperature_k: Vec<f64> = nodes.clone().map(|n| self.state.unknowns[n]).collect();
-        let growth: Vec<f64> = nodes
-            .map(|n| {
-                // The water unknown is per reference volume (docs/model.md). Pores emptied by
-                // vapour keep their volume: only the liquid a cell lost shrinks it (Eq. 3).
-                let c = self.model.water_at(&self.state.unknowns, n);
-                let vaporised = self.state.vaporised_kg_m3.get(n - first).copied().unwrap_or(0.0);
-                let jm = moisture_volume_ratio_with_vapour(phi0, c0, c, vaporised);
-                growth_stretch(&sp.shrinkage, jm, self.state.unknowns[n])
-            })
-            .collect();
+        let mut temperature_k = std::mem::take(&mut self.work.solid_temperature_k);
+        let mut growth = std::mem::take(&mut self.work.solid_growth);
+        let mut equilibrium = std::mem::take(&mut self.work.solid_equilibrium);
+        temperature_k.clear();
+        temperature_k.extend(nodes.clone().map(|n| self.state.unknowns[n]));
+        growth.clear();
+        growth.extend(nodes.map(|n| {
+            // The water unknown is per reference volume (docs/model.md). Pores emptied by
+            // vapour keep their volume: only the liquid a cell lost shrinks it (Eq. 3).
+            let c = self.model.water_at(&self.state.unknowns, n);
+            let vaporised = self.state.vaporised_kg_m3.get(n - first).copied().unwrap_or(0.0);
+            let jm = moisture_volume_ratio_with_vapour(phi0, c0, c, vaporised);
+            growth_stretch(&sp.shrinkage, jm, self.state.unknowns[n])
+        }));
         let work = self.work.solid.as_mut().expect("a solid work space with mechanics");
         let s = &mut self.state;
-        let equilibrium = s.displacement_m.clone();
+        equilibrium.clear();
+        equilibrium.extend_from_slice(&s.displacement_m);
         let interval_s = s.clock_s - s.mechanics_clock_s;
         // Start from the extrapolation of the last two equilibria (shrinkage is smooth in time):
         // about one Newton iteration fewer; if that start fails, from the last equilibrium.
@@ -1808,17 +1820,31 @@ impl Twin {
             s.displacement_m.copy_from_slice(&equilibrium);
             solved = solve(&mut s.displacement_m, work);
         }
-        let (_, report) = solved.map_err(|source| TwinError::Mechanics {
+        let report = solved.map(|(_, report)| report).map_err(|source| TwinError::Mechanics {
             clock_s: s.clock_s,
             source,
-        })?;
-        s.previous_displacement_m = equilibrium;
+        });
+        let report = match report {
+            Ok(r) => r,
+            Err(e) => {
+                self.work.solid_temperature_k = temperature_k;
+                self.work.solid_growth = growth;
+                self.work.solid_equilibrium = equilibrium;
+                return Err(e);
+            }
+        };
+        // The last equilibrium becomes the previous one, the new growth the current one: swaps,
+        // the old vectors kept as the next update's scratch.
+        std::mem::swap(&mut s.previous_displacement_m, &mut equilibrium);
         s.previous_mechanics_interval_s = interval_s;
         s.stats.mechanics_solves += 1;
         s.stats.mechanics_iterations += report.iterations;
         s.stats.mechanics_indefinite += report.indefinite_tangents;
         s.stats.mechanics_factorizations += report.factorizations;
-        s.solid_growth = growth;
+        std::mem::swap(&mut s.solid_growth, &mut growth);
+        self.work.solid_temperature_k = temperature_k;
+        self.work.solid_growth = growth;
+        self.work.solid_equilibrium = equilibrium;
         self.settle_shape();
         Ok(())
     }
@@ -1833,18 +1859,15 @@ impl Twin {
         s.shape = Some(sp.model.shape(mesh, &s.displacement_m));
         s.mechanics_clock_s = s.clock_s;
         if sp.deformed_transport {
-            s.current_nodes = sp.model.current_positions(mesh, &s.displacement_m);
+            sp.model
+                .current_positions_into(mesh, &s.displacement_m, &mut s.current_nodes);
             s.shape_version += 1;
             if let Some(m) = &self.model.moisture {
-                s.link_scale = m
-                    .grid
-                    .links
-                    .iter()
-                    .zip(&sp.link_points)
-                    .map(|(l, &(e, xi, eta))| {
+                s.link_scale.clear();
+                s.link_scale
+                    .extend(m.grid.links.iter().zip(&sp.link_points).map(|(l, &(e, xi, eta))| {
                         pulled_back_diagonal(&sp.model.deformation_gradient(&s.displacement_m, e, xi, eta))[l.axis]
-                    })
-                    .collect();
+                    }));
             }
         }
     }

@@ -29,34 +29,100 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
-/// Allocations per one-second step of `scene`'s twin, after a minute of cooking.
-fn allocations_per_step(scene: hobtwin::Scene) -> f64 {
+/// Allocations per one-second step of `scene`'s twin, after a minute of cooking, and the
+/// heat–water matrix's numeric factorisations per step in that window.
+fn allocations_per_step(scene: hobtwin::Scene) -> (f64, f64) {
     let mut twin = hobtwin::Twin::new(scene).unwrap();
     twin.preheat_and_place().unwrap();
     let inputs = hobtwin::Inputs::default();
     twin.step(60.0, &inputs).unwrap();
     let before = ALLOCATIONS.load(Ordering::Relaxed);
+    let factorizations = twin.state().stats.factorizations;
     for _ in 0..60 {
         twin.step(1.0, &inputs).unwrap();
     }
-    (ALLOCATIONS.load(Ordering::Relaxed) - before) as f64 / 60.0
+    (
+        (ALLOCATIONS.load(Ordering::Relaxed) - before) as f64 / 60.0,
+        (twin.state().stats.factorizations - factorizations) as f64 / 60.0,
+    )
 }
 
 /// Goal: once the model is built, a heat-only step allocates nothing on the heap: sparsity,
 /// symbolic factorisation, the Cholesky scratch and every buffer are made once. (The tiers with
-/// water and mechanics are measured and printed; they do not meet this yet: faer's supernodal
-/// numeric LU allocates in each factorisation, and the mechanics solve its work vectors.)
+/// water are measured and printed; they do not meet this: faer's supernodal numeric LU allocates
+/// in each factorisation.)
 #[test]
 fn a_heat_only_step_allocates_nothing() {
     let burger = common::shipped("burger-f2.toml");
-    let per_step = allocations_per_step(Tier::HeatOnly.scene(&burger).unwrap());
-    println!("burger-f2, heat-only: {per_step:.2} allocations per 1 s step");
+    let (per_step, factorizations) = allocations_per_step(Tier::HeatOnly.scene(&burger).unwrap());
+    println!("burger-f2, heat-only: {per_step:.2} allocations per 1 s step ({factorizations:.2} factorisations)");
     assert_eq!(per_step, 0.0);
     for tier in [Tier::NoMechanics, Tier::Full] {
-        let per_step = allocations_per_step(tier.scene(&burger).unwrap());
+        let (per_step, factorizations) = allocations_per_step(tier.scene(&burger).unwrap());
         println!(
-            "burger-f2, {}: {per_step:.2} allocations per 1 s step (not yet 0)",
+            "burger-f2, {}: {per_step:.2} allocations per 1 s step, {factorizations:.2} LU factorisations per step",
             tier.name()
         );
     }
+}
+
+/// Goal: an equilibrium update of the shrinking solid — continuation, Newton, factorisations —
+/// allocates nothing once its work space exists (the twin's remaining allocations with water are
+/// faer's supernodal numeric LU of the heat–water matrix, docs/performance.md).
+#[test]
+fn a_mechanics_update_allocates_nothing() {
+    use hobtwin::mechanics::{NewtonSettings, ShearModulus, SolidLaw, SolidModel};
+    use hobtwin::mesh::{Geometry, Mesh, MeshSpec};
+    let (radius, height) = (0.05, 0.02);
+    let mesh = Mesh::build(
+        &Geometry {
+            product_radius_m: radius,
+            product_height_m: height,
+            pan: None,
+        },
+        &MeshSpec {
+            product_radial: 4,
+            product_axial: 12,
+            product_axial_grading: 12.0,
+            product_radial_grading: 6.0,
+            pan_outer_radial: 1,
+            pan_axial: 1,
+            column: false,
+        },
+    );
+    let law = SolidLaw {
+        bulk_pa: 1.0e6,
+        shear: ShearModulus::Constant(40e3),
+    };
+    let solid = SolidModel::new(&mesh).unwrap();
+    let nodes = &mesh.nodes[mesh.product_nodes.clone()];
+    let growth_at = |s: f64| -> Vec<f64> { nodes.iter().map(|&[_, z]| 1.0 - s * (1.0 - z / height)).collect() };
+    let temperature = vec![330.0; nodes.len()];
+    let mut u = vec![0.0; solid.displacement_len()];
+    let mut work = solid.work();
+    let settings = NewtonSettings::default();
+    // Warm up: the first solve builds the factorisations' storage.
+    let (mut from, mut to) = (growth_at(0.0), growth_at(0.01));
+    solid
+        .solve_continued(&law, &from, &to, &temperature, &mut u, &mut work, settings)
+        .unwrap();
+    let before = ALLOCATIONS.load(Ordering::Relaxed);
+    let mut factorizations = 0;
+    for k in 2..7 {
+        std::mem::swap(&mut from, &mut to);
+        to = growth_at(0.01 * k as f64);
+        let measured_from = ALLOCATIONS.load(Ordering::Relaxed);
+        let (_, report) = solid
+            .solve_continued(&law, &from, &to, &temperature, &mut u, &mut work, settings)
+            .unwrap();
+        let during = ALLOCATIONS.load(Ordering::Relaxed) - measured_from;
+        assert!(report.iterations > 0, "update {k} did no Newton iteration");
+        assert_eq!(during, 0, "update {k} allocated {during} times");
+        factorizations += report.factorizations;
+    }
+    println!(
+        "five mechanics updates, {factorizations} factorisations: {} allocations in all (the test's growth vectors included)",
+        ALLOCATIONS.load(Ordering::Relaxed) - before
+    );
+    assert!(factorizations > 0, "the updates factorised their tangent");
 }

@@ -161,7 +161,7 @@ fn newton_converges_quadratically_on_a_large_deformation() {
     let shape = solid.shape(&mesh, &u);
     assert!(shape.top_area_shrinkage_pct > 5.0, "a large deformation: {shape:?}");
     assert!(shape.min_det_f > 0.0);
-    let e: Vec<f64> = report.updates_m.iter().map(|v| v / RADIUS).collect();
+    let e: Vec<f64> = report.updates_m.as_slice().iter().map(|v| v / RADIUS).collect();
     eprintln!("relative updates {e:?}; {shape:?}");
     assert!(report.iterations <= 10, "{report:?}");
     // The last updates before round-off: e_{k+1} ≤ C e_k² with a modest C, and the order ≥ 1.8.
