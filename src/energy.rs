@@ -9,7 +9,8 @@ use serde::Serialize;
 pub struct HeatRates {
     /// Electrical power drawn by the hob.
     pub hob_w: f64,
-    /// Power deposited in the pan (efficiency × hob power).
+    /// Power deposited in the modelled pan (efficiency × hob power; in the 1D tier × the pan
+    /// column's share of the pan).
     pub deposited_w: f64,
     /// Heat from a prescribed pan into the product (no pan simulated).
     pub prescribed_contact_w: f64,

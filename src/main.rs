@@ -573,25 +573,38 @@ fn run_work_precision(args: WorkPrecisionArgs) -> Result<()> {
         args.scenes.len(),
         config.repeats
     );
-    let write = |points: &[wp::Point]| -> Result<()> {
-        let mut out =
-            BufWriter::new(File::create(&args.csv).with_context(|| format!("creating {}", args.csv.display()))?);
+    // Each scene's points go to `<csv>.partial` as they are measured, so that a long sweep that
+    // stops keeps them; the table itself (compiled into the binary) is replaced only when the
+    // whole sweep has run.
+    anyhow::ensure!(!args.scenes.is_empty(), "--scenes: no scene to sweep");
+    let partial = args.csv.with_extension("csv.partial");
+    let write = |points: &[wp::Point], path: &std::path::Path| -> Result<()> {
+        let mut out = BufWriter::new(File::create(path).with_context(|| format!("creating {}", path.display()))?);
         wp::write_csv(points, &mut out)
             .and_then(|_| out.flush())
-            .with_context(|| format!("writing {}", args.csv.display()))
+            .with_context(|| format!("writing {}", path.display()))
     };
     let mut points = Vec::new();
     for path in &args.scenes {
         let scene = Scene::load(path)?;
         points.extend(
-            wp::sweep(&scene, &config, |line| eprintln!("  {line}")).with_context(|| format!("sweeping {path}"))?,
+            wp::sweep(&scene, &config, |line| eprintln!("  {line}")).with_context(|| {
+                format!(
+                    "sweeping {path} (the scenes before it are in {}; {} is unchanged)",
+                    partial.display(),
+                    args.csv.display()
+                )
+            })?,
         );
-        // After each scene, so that a long sweep that stops keeps what it measured.
-        write(&points)?;
+        write(&points, &partial)?;
     }
+    std::fs::rename(&partial, &args.csv)
+        .with_context(|| format!("moving {} to {}", partial.display(), args.csv.display()))?;
     wp::write_svg(&points, &args.svg).map_err(|e| anyhow::anyhow!(e))?;
     emit(&wp::front_table(&points))?;
-    emit(&format!("Speed targets (issue #8):\n{}", wp::targets_table(&points)))?;
+    if points.iter().any(|p| p.scene == "burger-f2") {
+        emit(&format!("Speed targets (issue #8):\n{}", wp::targets_table(&points)))?;
+    }
     eprintln!("wrote {} and {}", args.csv.display(), args.svg.display());
     Ok(())
 }

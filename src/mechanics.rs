@@ -85,33 +85,59 @@ impl From<SolverError> for MechanicsError {
 }
 
 /// A per-iteration history held inline, so that a solve allocates nothing: the first
-/// [`IterationHistory::CAPACITY`] values are kept (a solve stops at 30 iterations by default).
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// [`IterationHistory::CAPACITY`] values are kept (a solve stops at 30 iterations by default),
+/// and the last one always.
+#[derive(Debug, Clone, Copy)]
 pub struct IterationHistory {
     values: [f64; IterationHistory::CAPACITY],
-    len: usize,
+    /// Values pushed (and not popped), also beyond the capacity.
+    count: usize,
+    last: Option<f64>,
 }
 
 impl IterationHistory {
     pub const CAPACITY: usize = 32;
 
     fn push(&mut self, v: f64) {
-        if self.len < Self::CAPACITY {
-            self.values[self.len] = v;
-            self.len += 1;
+        if self.count < Self::CAPACITY {
+            self.values[self.count] = v;
         }
+        self.count += 1;
+        self.last = Some(v);
     }
 
+    /// Takes back the last value; beyond the capacity the one before it is not known.
     fn pop(&mut self) {
-        self.len = self.len.saturating_sub(1);
+        self.count = self.count.saturating_sub(1);
+        self.last = match self.count {
+            0 => None,
+            n if n <= Self::CAPACITY => Some(self.values[n - 1]),
+            _ => None,
+        };
     }
 
+    /// The kept values, oldest first.
     pub fn as_slice(&self) -> &[f64] {
-        &self.values[..self.len]
+        &self.values[..self.count.min(Self::CAPACITY)]
     }
 
     pub fn last(&self) -> Option<f64> {
-        self.as_slice().last().copied()
+        self.last
+    }
+
+    /// Values pushed, kept or not.
+    pub fn len(&self) -> usize {
+        self.count
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.count == 0
+    }
+}
+
+impl PartialEq for IterationHistory {
+    fn eq(&self, other: &Self) -> bool {
+        self.count == other.count && self.last == other.last && self.as_slice() == other.as_slice()
     }
 }
 
@@ -119,7 +145,8 @@ impl Default for IterationHistory {
     fn default() -> Self {
         IterationHistory {
             values: [0.0; Self::CAPACITY],
-            len: 0,
+            count: 0,
+            last: None,
         }
     }
 }

@@ -209,8 +209,8 @@ struct HobModel {
     /// (node, ∫N dΩ / V_pan, position of (node, sensor) in the matrix when the exact Jacobian
     /// is assembled; with Cholesky the rank-one sensor column is applied by Sherman–Morrison).
     power_distribution: Vec<(usize, f64, Option<usize>)>,
-    /// The share of the hob's power the modelled pan receives: 1, or the column's share of the
-    /// disc's volume in the 1D tier ([`crate::mesh::MeshSpec::column`]), where the control law
+    /// The share of the hob's power the modelled pan receives: 1, or the pan column's share of
+    /// the pan's volume in the 1D tier ([`crate::mesh::MeshSpec::column`]), where the control law
     /// still reads as the whole hob's.
     deposited_fraction: f64,
 }
@@ -451,6 +451,12 @@ fn zone_weights(mesh: &Mesh, r_min: f64, r_max: f64, z_lo: f64, z_hi: f64) -> (V
 impl Model {
     /// Builds the model of a validated scene.
     pub fn new(scene: Scene) -> Result<Model, TwinError> {
+        if scene.mesh.column && scene.mechanics.is_some() {
+            // As `Scene::validate` says, for scenes built in code.
+            return Err(TwinError::InvalidInput(
+                "mesh.column with [mechanics]: a column (the 1D tier) has no shrinkage to solve".into(),
+            ));
+        }
         let (pan_geometry, pan_material) = match &scene.pan {
             PanConfig::Simulated {
                 radius_m,
@@ -1428,13 +1434,16 @@ impl Twin {
             return (0.0, 0.0);
         }
         let (l, p) = (&s.ledger, &s.ledger_at_placement);
+        // The whole product's figures: a column (the 1D tier) holds a share of it, and a measured
+        // pan gives that share its heat; the hob's energy is already the whole hob's.
+        let scale = self.model.product_volume_scale;
         let supplied = if self.model.hob.is_some() {
             l.hob_j - p.hob_j
         } else {
-            l.prescribed_contact_j - p.prescribed_contact_j
+            scale * (l.prescribed_contact_j - p.prescribed_contact_j)
         };
         let (_, product_j) = stored_enthalpy(&self.model, &s.moment);
-        (supplied, product_j - s.product_enthalpy_at_placement_j)
+        (supplied, scale * (product_j - s.product_enthalpy_at_placement_j))
     }
 
     /// The core temperature 1 mm below and above the probe's position (°C): the paper's

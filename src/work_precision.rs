@@ -203,8 +203,8 @@ fn timed<T>(
 pub fn sweep(scene: &Scene, config: &SweepConfig, mut log: impl FnMut(&str)) -> Result<Vec<Point>, TwinError> {
     // The reference writes a row every second: its pan sensor drives the measured-pan runs.
     // The finest runs are the least robust (issue #9): where one fails, the refinement in time is
-    // halved (down to the scene's steps), then the mesh's lowered by 0.5 (not below the sweep's
-    // finest mesh), and the sweep says so.
+    // halved (down to the scene's steps), then the mesh's lowered by 0.5 (staying finer than the
+    // sweep's finest mesh), and the sweep says so.
     let finest_mesh = config.mesh_factors.iter().cloned().fold(1.0, f64::max);
     let started = Instant::now();
     let (mut mesh_factor, mut time_factor) = (config.reference_mesh_factor, config.reference_time_factor);
@@ -218,7 +218,7 @@ pub fn sweep(scene: &Scene, config: &SweepConfig, mut log: impl FnMut(&str)) -> 
             Err(e) => {
                 let next = if time_factor > 1.0 {
                     Some((mesh_factor, time_factor / 2.0))
-                } else if mesh_factor - 0.5 >= finest_mesh {
+                } else if mesh_factor - 0.5 > finest_mesh {
                     Some((mesh_factor - 0.5, config.reference_time_factor))
                 } else {
                     None

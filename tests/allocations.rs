@@ -1,8 +1,8 @@
 //! Heap allocations inside `Twin::step` (issue #8: none once the model is built), counted by a
-//! global allocator that counts.
+//! global allocator that counts per thread (the tests run in parallel, each on its own thread).
 
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::cell::Cell;
 
 mod common;
 
@@ -10,18 +10,31 @@ use hobtwin::work_precision::Tier;
 
 struct Counting;
 
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+thread_local! {
+    // A const-initialised Cell needs no lazy set-up or destructor: safe inside the allocator.
+    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
+}
+
+/// Allocations made by this thread so far.
+fn allocations() -> usize {
+    ALLOCATIONS.with(Cell::get)
+}
+
+fn count() {
+    // `try_with`: an allocation during thread teardown is not counted (and does not panic).
+    let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
+}
 
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        count();
         unsafe { System.alloc(layout) }
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        count();
         unsafe { System.realloc(ptr, layout, new_size) }
     }
 }
@@ -36,13 +49,13 @@ fn allocations_per_step(scene: hobtwin::Scene) -> (f64, f64) {
     twin.preheat_and_place().unwrap();
     let inputs = hobtwin::Inputs::default();
     twin.step(60.0, &inputs).unwrap();
-    let before = ALLOCATIONS.load(Ordering::Relaxed);
+    let before = allocations();
     let factorizations = twin.state().stats.factorizations;
     for _ in 0..60 {
         twin.step(1.0, &inputs).unwrap();
     }
     (
-        (ALLOCATIONS.load(Ordering::Relaxed) - before) as f64 / 60.0,
+        (allocations() - before) as f64 / 60.0,
         (twin.state().stats.factorizations - factorizations) as f64 / 60.0,
     )
 }
@@ -106,23 +119,23 @@ fn a_mechanics_update_allocates_nothing() {
     solid
         .solve_continued(&law, &from, &to, &temperature, &mut u, &mut work, settings)
         .unwrap();
-    let before = ALLOCATIONS.load(Ordering::Relaxed);
+    let before = allocations();
     let mut factorizations = 0;
     for k in 2..7 {
         std::mem::swap(&mut from, &mut to);
         to = growth_at(0.01 * k as f64);
-        let measured_from = ALLOCATIONS.load(Ordering::Relaxed);
+        let measured_from = allocations();
         let (_, report) = solid
             .solve_continued(&law, &from, &to, &temperature, &mut u, &mut work, settings)
             .unwrap();
-        let during = ALLOCATIONS.load(Ordering::Relaxed) - measured_from;
+        let during = allocations() - measured_from;
         assert!(report.iterations > 0, "update {k} did no Newton iteration");
         assert_eq!(during, 0, "update {k} allocated {during} times");
         factorizations += report.factorizations;
     }
     println!(
         "five mechanics updates, {factorizations} factorisations: {} allocations in all (the test's growth vectors included)",
-        ALLOCATIONS.load(Ordering::Relaxed) - before
+        allocations() - before
     );
     assert!(factorizations > 0, "the updates factorised their tangent");
 }

@@ -21,6 +21,13 @@ fn tiers_skip_what_they_do_not_need() {
     );
     let model = |s: &hobtwin::Scene| hobtwin::twin::Model::new(s.clone()).unwrap().unknowns();
     assert!(model(&heat) < model(&dry), "heat only has no water unknowns");
+    // A column keeps no mechanics, also when the scene is built in code.
+    let mut column_with_mechanics = burger.clone();
+    column_with_mechanics.mesh.column = true;
+    assert!(matches!(
+        hobtwin::twin::Model::new(column_with_mechanics),
+        Err(hobtwin::TwinError::InvalidInput(_))
+    ));
 }
 
 /// Goal: the shipped table reads back, and covers the three swept scenes with both pans.
@@ -41,6 +48,27 @@ fn the_measured_front_reads_back() {
     work_precision::write_csv(&front, &mut text).unwrap();
     let again = work_precision::read_csv(std::str::from_utf8(&text).unwrap()).unwrap();
     assert_eq!(again.len(), front.len());
+    for (a, b) in again.iter().zip(&front) {
+        assert_eq!(a.variant, b.variant);
+        for (x, y) in a
+            .errors
+            .iter()
+            .chain([&a.core_c_tier_error])
+            .zip(b.errors.iter().chain([&b.core_c_tier_error]))
+        {
+            assert!((x.is_nan() && y.is_nan()) || (x - y).abs() <= 1e-6, "{x} vs {y}");
+        }
+    }
+    assert!(
+        front.iter().any(|p| p.core_c_tier_error.is_finite()),
+        "the shipped table has the tiers' own errors"
+    );
+    // A table from before the tiers' own errors (16 columns) still reads, without them.
+    let old = "scene,tier,measured_pan,mesh_factor,time_factor,integrator,unknowns,steps,wall_median_s,repeats,core_c_error,z2mm_c_error,top_c_error,weight_loss_pct_error,shrinkage_pct_error,moisture_pct_error\n\
+               burger-f2,full,false,1,1,Bdf2,609,325,0.37,3,0.23,0.43,0.05,0.12,0.22,0.22\n";
+    let old = work_precision::read_csv(old).unwrap();
+    assert_eq!(old.len(), 1);
+    assert!(old[0].core_c_tier_error.is_nan() && old[0].errors[0] == 0.23);
 }
 
 /// Goal: a scene asking only for the core temperature at ±0.5 °C runs a cheaper way than the full
@@ -90,8 +118,8 @@ fn a_core_only_budget_runs_a_cheaper_way_within_budget() {
 }
 
 /// Goal: where radial effects do not matter for the requested output — the rigid gel's core —
-/// a core-only budget of ±0.5 °C runs the 1D tier (ten times cheaper than the full model), and its
-/// core is within that budget of the full model (refined ×2, nearer the converged one) at every row.
+/// a core-only budget of ±0.5 °C runs the 1D tier, and its core is within that budget of the full
+/// model (refined ×2, nearer the converged one) at every row.
 #[test]
 fn a_core_only_budget_runs_the_1d_tier_where_radial_effects_do_not_matter() {
     let mut scene = common::shipped("gel-f2.toml");
@@ -108,11 +136,17 @@ fn a_core_only_budget_runs_the_1d_tier_where_radial_effects_do_not_matter() {
     let cheap = simulate(&chosen, |_| {}).unwrap();
     let full = simulate(&common::shipped("gel-f2.toml").refined(2.0), |_| {}).unwrap();
     let at = |rows: &[hobtwin::simulate::Row], t: f64| rows.iter().find(|r| (r.t_s - t).abs() < 1e-6).map(|r| r.core_c);
-    let worst = cheap
+    let differences: Vec<f64> = cheap
         .rows
         .iter()
         .filter_map(|r| at(&full.rows, r.t_s).map(|f| (r.core_c - f).abs()))
-        .fold(0.0, f64::max);
+        .collect();
+    assert_eq!(
+        differences.len(),
+        cheap.rows.len(),
+        "every row of the 1D run is compared"
+    );
+    let worst = differences.iter().cloned().fold(0.0, f64::max);
     println!(
         "its core against the full model ×2: largest difference {worst:.3} °C; wall {:.3} s against {:.3} s",
         cheap.wall_time_s, full.wall_time_s
@@ -196,4 +230,12 @@ fn the_column_tier_is_one_dimensional_and_conserves() {
         "{}",
         out.water_residual_fraction
     );
+    // The pan column gets its volume's share of the hob's power (the control law reads as the
+    // whole hob's): (w / R_pan)², w the column's width.
+    let ledger = &twin.state().ledger;
+    let width = hobtwin::mesh::column_width_m(0.02);
+    let share = (width / 0.105f64).powi(2);
+    let deposited = ledger.deposited_j / ledger.hob_j;
+    println!("deposited / hob energy {deposited:.4e}, the column's share {share:.4e}");
+    assert!((deposited / share - 1.0).abs() < 1e-9, "{deposited} vs {share}");
 }
