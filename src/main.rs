@@ -692,6 +692,12 @@ fn run_simulate(
         e.drip_j / 1e3,
         e.residual_fraction
     )?;
+    if scene.mesh.column {
+        writeln!(
+            report,
+            "  (the 1D tier: the balance is the column's, the figures since placement the whole product's)"
+        )?;
+    }
     if let Some(w) = &sim.water_balance {
         writeln!(
             report,
