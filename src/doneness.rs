@@ -444,6 +444,20 @@ struct Run {
     newton_iterations: usize,
 }
 
+impl Run {
+    /// The rest's outlook read off a resting run: its peaks and the cold spot's arrival.
+    fn rest_outlook(&self, removed_at_s: f64) -> RestOutlook {
+        RestOutlook {
+            removed_at_s,
+            cold_spot_peak_c: self.peaks[0].0,
+            cold_spot_peak_at_s: self.peaks[0].1,
+            core_peak_c: self.peaks[1].0,
+            core_peak_at_s: self.peaks[1].1,
+            cold_spot_at_s: self.cold_spot,
+        }
+    }
+}
+
 /// Runs one member ahead to `until_s`: with `factor` × H_c; following `shapes` (another
 /// member's) instead of solving its own shrinkage when given; keeping copies of itself for the
 /// rest checks with `keep_snapshots`.
@@ -597,17 +611,7 @@ fn rest_from(twin: &Twin, tracker: &DonenessTracker, inputs: &Inputs) -> Result<
         // The rest holds the shape it came off the pan with: it changes little in minutes.
         Some(&[]),
     )?;
-    Ok((
-        RestOutlook {
-            removed_at_s,
-            cold_spot_peak_c: run.peaks[0].0,
-            cold_spot_peak_at_s: run.peaks[0].1,
-            core_peak_c: run.peaks[1].0,
-            core_peak_at_s: run.peaks[1].1,
-            cold_spot_at_s: run.cold_spot,
-        },
-        run.newton_iterations,
-    ))
+    Ok((run.rest_outlook(removed_at_s), run.newton_iterations))
 }
 
 /// Forks `twin` and runs the fork ahead with `inputs` held (for a measured-pan twin, the pan
@@ -659,15 +663,7 @@ pub fn forecast(twin: &Twin, tracker: &DonenessTracker, inputs: &Inputs) -> Resu
     let (rest_now, remove_at_s) = if resting {
         let removed_at_s =
             made_at_s - (twin.state().clock_s - twin.state().removed_at_s.unwrap_or(twin.state().clock_s));
-        let outlook = RestOutlook {
-            removed_at_s,
-            cold_spot_peak_c: nominal.peaks[0].0,
-            cold_spot_peak_at_s: nominal.peaks[0].1,
-            core_peak_c: nominal.peaks[1].0,
-            core_peak_at_s: nominal.peaks[1].1,
-            cold_spot_at_s: nominal.cold_spot,
-        };
-        (Some(outlook), None)
+        (Some(nominal.rest_outlook(removed_at_s)), None)
     } else {
         let (now, work) = rest_from(twin, tracker, inputs)?;
         rest_work.set(work);

@@ -210,17 +210,22 @@ pub struct SolidModel {
     initial_volume_m3: f64,
 }
 
-/// Scratch space of the equilibrium solve (one per twin).
+/// Scratch space of the equilibrium solve (one per twin), made once so that an equilibrium
+/// update allocates nothing.
 pub struct SolidWork {
-    values: Vec<f64>,
-    residual: Vec<f64>,
-    /// Scratch of a solve (a trial displacement and a free update) and of a continuation (the
-    /// equilibrium before an increment and the increment's growth): made once, so that an
-    /// equilibrium update allocates nothing.
+    tangent: TangentWork,
+    /// A Newton iteration's trial displacement and free update.
     trial: Vec<f64>,
     update: Vec<f64>,
+    /// A continuation's equilibrium before an increment and the increment's growth.
     saved: Vec<f64>,
     target_growth: Vec<f64>,
+}
+
+/// The assembled residual and tangent and the tangent's factorisation.
+struct TangentWork {
+    values: Vec<f64>,
+    residual: Vec<f64>,
     solver: SparseSolver,
     /// Built on the first indefinite tangent.
     lu: Option<SparseSolver>,
@@ -233,17 +238,20 @@ impl SolidWork {
     /// A work space holding the same factorisation: a forked twin's next solve goes exactly as
     /// the original's.
     pub fn fork(&self) -> SolidWork {
+        let t = &self.tangent;
         SolidWork {
-            values: self.values.clone(),
-            residual: self.residual.clone(),
+            tangent: TangentWork {
+                values: t.values.clone(),
+                residual: t.residual.clone(),
+                solver: t.solver.fork(),
+                lu: t.lu.as_ref().map(SparseSolver::fork),
+                factored: t.factored,
+                use_lu: t.use_lu,
+            },
             trial: self.trial.clone(),
             update: self.update.clone(),
             saved: self.saved.clone(),
             target_growth: self.target_growth.clone(),
-            solver: self.solver.fork(),
-            lu: self.lu.as_ref().map(SparseSolver::fork),
-            factored: self.factored,
-            use_lu: self.use_lu,
         }
     }
 }
@@ -410,16 +418,18 @@ impl SolidModel {
 
     pub fn work(&self) -> SolidWork {
         SolidWork {
-            values: vec![0.0; self.pattern.nonzeros()],
-            residual: vec![0.0; self.pattern.dimension()],
+            tangent: TangentWork {
+                values: vec![0.0; self.pattern.nonzeros()],
+                residual: vec![0.0; self.pattern.dimension()],
+                solver: SparseSolver::new(self.symbolic.clone()),
+                lu: None,
+                factored: false,
+                use_lu: false,
+            },
             trial: vec![0.0; self.displacement_len()],
             update: vec![0.0; self.free_unknowns()],
             saved: vec![0.0; self.displacement_len()],
             target_growth: vec![0.0; self.product_node_count],
-            solver: SparseSolver::new(self.symbolic.clone()),
-            lu: None,
-            factored: false,
-            use_lu: false,
         }
     }
 
@@ -523,7 +533,7 @@ impl SolidModel {
         u: &[f64],
         growth: &[f64],
         temperature_k: &[f64],
-        work: &mut SolidWork,
+        work: &mut TangentWork,
         with_tangent: bool,
     ) -> Result<f64, MechanicsError> {
         work.residual.fill(0.0);
@@ -583,42 +593,25 @@ impl SolidModel {
         work: &mut SolidWork,
         settings: NewtonSettings,
     ) -> Result<SolveReport, MechanicsError> {
-        let mut report = SolveReport::default();
-        // The scratch is taken out of the work space for the solve (the assembly borrows it too).
-        let mut trial = std::mem::take(&mut work.trial);
-        let mut update = std::mem::take(&mut work.update);
-        trial.resize(u.len(), 0.0);
-        trial.copy_from_slice(u);
-        update.resize(self.free_unknowns(), 0.0);
-        let result = self.solve_with(
-            law,
-            growth,
-            temperature_k,
-            u,
-            work,
-            settings,
-            &mut report,
-            &mut trial,
-            &mut update,
-        );
-        work.trial = trial;
-        work.update = update;
-        result.map(|()| report)
+        let SolidWork {
+            tangent, trial, update, ..
+        } = work;
+        self.newton(law, growth, temperature_k, u, tangent, (trial, update), settings)
     }
 
-    #[allow(clippy::too_many_arguments)] // `solve`'s arguments and its scratch
-    fn solve_with(
+    /// The Newton iteration of [`SolidModel::solve`] on the parts of its work space.
+    #[allow(clippy::too_many_arguments)] // `solve`'s arguments, its work space in parts
+    fn newton(
         &self,
         law: &SolidLaw,
         growth: &[f64],
         temperature_k: &[f64],
         u: &mut [f64],
-        work: &mut SolidWork,
+        work: &mut TangentWork,
+        (trial, update): (&mut [f64], &mut [f64]),
         settings: NewtonSettings,
-        report: &mut SolveReport,
-        trial: &mut [f64],
-        update: &mut [f64],
-    ) -> Result<(), MechanicsError> {
+    ) -> Result<SolveReport, MechanicsError> {
+        let mut report = SolveReport::default();
         // With `reuse_tangent`, the factorisation of an earlier tangent is kept while the updates
         // contract (modified Newton); a stalling update
         // brings a fresh tangent. Each trial assembly is the next iteration's residual (and
@@ -630,7 +623,7 @@ impl SolidModel {
         let mut it = 0;
         while it < settings.max_iterations {
             if need_tangent {
-                self.factorize(work, report)?;
+                self.factorize(work, &mut report)?;
                 fresh = true;
             }
             report
@@ -679,7 +672,7 @@ impl SolidModel {
             report.iterations = it;
             report.updates_m.push(step * largest);
             if step == 1.0 && last {
-                return Ok(());
+                return Ok(report);
             }
             previous = step * largest;
             need_tangent = next_tangent;
@@ -692,7 +685,7 @@ impl SolidModel {
     }
 
     /// Factorises the assembled tangent: Cholesky, or LU where it is indefinite.
-    fn factorize(&self, work: &mut SolidWork, report: &mut SolveReport) -> Result<(), MechanicsError> {
+    fn factorize(&self, work: &mut TangentWork, report: &mut SolveReport) -> Result<(), MechanicsError> {
         let matrix = self.pattern.matrix(&work.values);
         work.factored = false;
         if work.solver.factorize(matrix).is_ok() {
@@ -709,7 +702,7 @@ impl SolidModel {
         Ok(())
     }
 
-    fn solve_factored(&self, work: &mut SolidWork, rhs: &mut [f64]) {
+    fn solve_factored(&self, work: &mut TangentWork, rhs: &mut [f64]) {
         match (&mut work.lu, work.use_lu) {
             (Some(lu), true) => lu.solve_in_place(rhs),
             _ => work.solver.solve_in_place(rhs),
@@ -735,39 +728,13 @@ impl SolidModel {
     ) -> Result<(usize, SolveReport), MechanicsError> {
         // The tangent of the last solve is tried first (kept while the updates contract); a forked
         // twin carries it (`SolidWork::fork`), so it continues identically.
-        let mut saved = std::mem::take(&mut work.saved);
-        let mut target_growth = std::mem::take(&mut work.target_growth);
-        saved.resize(u.len(), 0.0);
-        target_growth.resize(growth.len(), 0.0);
-        let result = self.continue_with(
-            law,
-            from_growth,
-            growth,
-            temperature_k,
-            u,
-            work,
-            settings,
-            &mut saved,
-            &mut target_growth,
-        );
-        work.saved = saved;
-        work.target_growth = target_growth;
-        result
-    }
-
-    #[allow(clippy::too_many_arguments)] // `solve_continued`'s arguments and its scratch
-    fn continue_with(
-        &self,
-        law: &SolidLaw,
-        from_growth: &[f64],
-        growth: &[f64],
-        temperature_k: &[f64],
-        u: &mut [f64],
-        work: &mut SolidWork,
-        settings: NewtonSettings,
-        saved: &mut [f64],
-        target_growth: &mut [f64],
-    ) -> Result<(usize, SolveReport), MechanicsError> {
+        let SolidWork {
+            tangent,
+            trial,
+            update,
+            saved,
+            target_growth,
+        } = work;
         let mut done = 0.0;
         let mut increment = 1.0f64;
         let mut increments = 0;
@@ -778,7 +745,7 @@ impl SolidModel {
                 *t = f + target * (g - f);
             }
             saved.copy_from_slice(u);
-            match self.solve(law, target_growth, temperature_k, u, work, settings) {
+            match self.newton(law, target_growth, temperature_k, u, tangent, (trial, update), settings) {
                 Ok(mut report) => {
                     increments += 1;
                     done = target;

@@ -6,6 +6,16 @@ mod common;
 use hobtwin::simulate::simulate;
 use hobtwin::work_precision::{self, ErrorBudget, SelectionError, Tier};
 
+/// A shipped scene asking only for the core temperature, within `core_c` (°C).
+fn with_core_budget(name: &str, core_c: f64) -> hobtwin::Scene {
+    let mut scene = common::shipped(name);
+    scene.budget = Some(ErrorBudget {
+        core_c: Some(core_c),
+        ..ErrorBudget::default()
+    });
+    scene
+}
+
 /// Goal: each tier is a real code path that skips what it does not need.
 #[test]
 fn tiers_skip_what_they_do_not_need() {
@@ -75,11 +85,7 @@ fn the_measured_front_reads_back() {
 /// default, and its core is within that budget of the full model at every output row.
 #[test]
 fn a_core_only_budget_runs_a_cheaper_way_within_budget() {
-    let mut scene = common::shipped("burger-f2.toml");
-    scene.budget = Some(ErrorBudget {
-        core_c: Some(0.5),
-        ..ErrorBudget::default()
-    });
+    let scene = with_core_budget("burger-f2.toml", 0.5);
     let (chosen, choice) = work_precision::choose(&scene, false).unwrap();
     let choice = choice.expect("a budget makes a choice");
     println!("core ±0.5 °C: {choice}");
@@ -122,11 +128,7 @@ fn a_core_only_budget_runs_a_cheaper_way_within_budget() {
 /// model (refined ×2, nearer the converged one) at every row.
 #[test]
 fn a_core_only_budget_runs_the_1d_tier_where_radial_effects_do_not_matter() {
-    let mut scene = common::shipped("gel-f2.toml");
-    scene.budget = Some(ErrorBudget {
-        core_c: Some(0.5),
-        ..ErrorBudget::default()
-    });
+    let scene = with_core_budget("gel-f2.toml", 0.5);
     let (chosen, choice) = work_precision::choose(&scene, false).unwrap();
     println!("gel, core ±0.5 °C: {}", choice.unwrap());
     assert!(
@@ -157,11 +159,7 @@ fn a_core_only_budget_runs_the_1d_tier_where_radial_effects_do_not_matter() {
 /// Goal: a budget nothing meets is an error that names the budget and the closest run.
 #[test]
 fn an_unmeetable_budget_is_refused_naming_the_closest_run() {
-    let mut scene = common::shipped("burger-f2.toml");
-    scene.budget = Some(ErrorBudget {
-        core_c: Some(1e-4),
-        ..ErrorBudget::default()
-    });
+    let scene = with_core_budget("burger-f2.toml", 1e-4);
     let err = work_precision::choose(&scene, false).unwrap_err();
     let msg = err.to_string();
     println!("{msg}");
