@@ -132,22 +132,37 @@ pub fn element_heat_on(
         let k = flux_coefficient * s.conductivity_w_mk * dvc;
         let dk_dt = exact * flux_coefficient * s.conductivity_slope_w_mk2 * dvc;
         let dk_dc = exact * flux_coefficient * s.conductivity_water_slope * dvc;
+        // ∇T·∇N_i, and the gradients as contiguous arrays so that the loops below vectorise.
+        let grad_r: [f64; 9] = std::array::from_fn(|i| pc.gradient[i][0]);
+        let grad_z: [f64; 9] = std::array::from_fn(|i| pc.gradient[i][1]);
+        let grad_t_dot: [f64; 9] = std::array::from_fn(|i| gr * grad_r[i] + gz * grad_z[i]);
+        let (h_dv, k_dvc) = (enthalpy * dv, s.conductivity_w_mk * dvc);
         for i in 0..9 {
-            let (ni, gi) = (p.shape[i], pc.gradient[i]);
-            let grad_t_dot_gi = gr * gi[0] + gz * gi[1];
-            out.enthalpy_moment[i] += enthalpy * ni * dv;
-            out.conduction[i] += s.conductivity_w_mk * grad_t_dot_gi * dvc;
-            if !kernel.jacobian {
-                continue;
+            out.enthalpy_moment[i] += h_dv * p.shape[i];
+            out.conduction[i] += k_dvc * grad_t_dot[i];
+        }
+        if !kernel.jacobian {
+            continue;
+        }
+        // J_ij += cap N_i N_j + k ∇N_i·∇N_j + ∂k/∂T N_j ∇T·∇N_i: three rank-one updates,
+        // written column by column (nalgebra stores columns contiguously).
+        let storage_row: [f64; 9] = std::array::from_fn(|i| cap * p.shape[i] + dk_dt * grad_t_dot[i]);
+        let conduction_r: [f64; 9] = std::array::from_fn(|i| k * grad_r[i]);
+        let conduction_z: [f64; 9] = std::array::from_fn(|i| k * grad_z[i]);
+        let jacobian = out.jacobian.as_mut_slice();
+        for j in 0..9 {
+            let (nj, grj, gzj) = (p.shape[j], grad_r[j], grad_z[j]);
+            let column = &mut jacobian[9 * j..9 * j + 9];
+            for i in 0..9 {
+                column[i] += storage_row[i] * nj + conduction_r[i] * grj + conduction_z[i] * gzj;
             }
+        }
+        if water_columns {
             for j in 0..9 {
-                let (nj, gj) = (p.shape[j], pc.gradient[j]);
-                out.jacobian[(i, j)] +=
-                    cap * ni * nj + k * (gi[0] * gj[0] + gi[1] * gj[1]) + dk_dt * nj * grad_t_dot_gi;
-            }
-            if water_columns {
-                for j in 0..9 {
-                    out.jacobian[(i, 9 + j)] += dk_dc * p.shape[j] * grad_t_dot_gi;
+                let nj = dk_dc * p.shape[j];
+                let column = &mut jacobian[9 * (9 + j)..9 * (9 + j) + 9];
+                for i in 0..9 {
+                    column[i] += nj * grad_t_dot[i];
                 }
             }
         }
