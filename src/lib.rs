@@ -39,6 +39,7 @@ pub mod assembly;
 pub mod bench;
 pub mod boundary;
 pub mod calibrate;
+pub mod column;
 pub mod contact;
 pub mod convection;
 pub mod doneness;

@@ -248,11 +248,39 @@ pub fn link_flux(
     (t_a, t_b): (f64, f64),
     face_velocity_m_s: f64,
 ) -> (f64, [f64; 4]) {
+    let node = |c: f64, t: f64| {
+        let (e, de, _) = law.equilibrium(t);
+        LinkEnd {
+            water_kg_m3: c,
+            availability: law.availability(c),
+            equilibrium: (e, de),
+        }
+    };
+    link_flux_between(law, link, &node(c_a, t_a), &node(c_b, t_b), face_velocity_m_s)
+}
+
+/// A node's side of [`link_flux`]: its water c, s(c) with slope, and c_eq(T) with slope, so that
+/// a caller evaluating them once per node can share them between the node's links.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct LinkEnd {
+    pub water_kg_m3: f64,
+    pub availability: (f64, f64),
+    pub equilibrium: (f64, f64),
+}
+
+/// [`link_flux`] from the two ends' evaluated laws.
+#[inline]
+pub fn link_flux_between(
+    law: &MoistureLaw,
+    link: &WaterLink,
+    a: &LinkEnd,
+    b: &LinkEnd,
+    face_velocity_m_s: f64,
+) -> (f64, [f64; 4]) {
     let k = law.diffusivity_m2_s * link.transmissibility_m;
-    let (sa, dsa) = law.availability(c_a);
-    let (sb, dsb) = law.availability(c_b);
-    let (ea, dea, _) = law.equilibrium(t_a);
-    let (eb, deb, _) = law.equilibrium(t_b);
+    let ((sa, dsa), (sb, dsb)) = (a.availability, b.availability);
+    let ((ea, dea), (eb, deb)) = (a.equilibrium, b.equilibrium);
+    let (c_a, c_b) = (a.water_kg_m3, b.water_kg_m3);
     let g = sa * sb;
     let de = ea - eb;
     let adv = link.area_m2 * face_velocity_m_s;

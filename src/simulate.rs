@@ -224,7 +224,16 @@ pub struct Simulation {
 
 /// Runs `scene` from switch-on to `duration_s` after placement. `progress` is called with the
 /// fraction done after each row.
-pub fn simulate(scene: &Scene, progress: impl FnMut(f64)) -> Result<Simulation, TwinError> {
+///
+/// A column scene (`[mesh] column = true`, the 1D tier) runs on the 1D solver ([`crate::column`]):
+/// the same model, without the doneness columns (those need the 2D twin's centre line; `hobtwin
+/// simulate` runs a column through [`Twin`] with them).
+pub fn simulate(scene: &Scene, mut progress: impl FnMut(f64)) -> Result<Simulation, TwinError> {
+    if scene.mesh.column {
+        let sim = crate::column::simulate(scene)?;
+        progress(1.0);
+        return Ok(sim);
+    }
     simulate_with_forecasts(scene, None, progress)
 }
 
@@ -290,6 +299,9 @@ pub fn simulate_with_forecasts(
 /// a hob's thermocouple: placed at once, then stepped over each `(step_s, pan_c)` holding that pan
 /// temperature (°C). Returns the outputs after every step.
 pub fn simulate_measured_pan(scene: &Scene, series: &[(f64, f64)]) -> Result<Vec<crate::twin::Outputs>, TwinError> {
+    if scene.mesh.column {
+        return crate::column::simulate_measured_pan(scene, series);
+    }
     let first_c = series.first().map_or(scene.product.initial_temperature_c, |s| s.1);
     let mut twin = Twin::new(crate::driver::measured_pan_scene(scene, first_c))?;
     twin.place_product()?;

@@ -40,6 +40,8 @@ pub enum SolverError {
     Lu(LuError),
     #[error("Cholesky factorisation failed (matrix not positive definite): {0:?}")]
     Cholesky(LltError),
+    #[error("banded LU factorisation failed: no non-zero pivot in column {column}")]
+    BandedSingular { column: usize },
 }
 
 /// The symbolic factorisation of a pattern, shared by every twin forked from one model.
@@ -170,6 +172,148 @@ impl SparseSolver {
     }
 }
 
+/// x·y with four partial sums (the order of a plain sum keeps the compiler from vectorising it).
+#[inline]
+fn dot(x: &[f64], y: &[f64]) -> f64 {
+    let mut partial = [0.0; 4];
+    let (xc, yc) = (x.chunks_exact(4), y.chunks_exact(4));
+    let tail: f64 = xc.remainder().iter().zip(yc.remainder()).map(|(a, b)| a * b).sum();
+    for (a, b) in xc.zip(yc) {
+        for i in 0..4 {
+            partial[i] += a[i] * b[i];
+        }
+    }
+    (partial[0] + partial[1]) + (partial[2] + partial[3]) + tail
+}
+
+/// A square band matrix and its LU factorisation with partial pivoting, in place (as LAPACK's
+/// `gbtrf`/`gbtrs`). For the 1D tier's systems of a few dozen unknowns a band of half-width ~7
+/// costs n·kl·(kl + ku) flops, far below a general sparse factorisation's set-up per call.
+#[derive(Debug, Clone)]
+pub struct BandLu {
+    n: usize,
+    /// Sub- and super-diagonals of the matrix (the factor's U has `kl + ku`).
+    kl: usize,
+    ku: usize,
+    /// Row-wise storage: entry (i, j) for i − kl ≤ j ≤ i + kl + ku at `i·width + j + kl − i`.
+    values: Vec<f64>,
+    pivots: Vec<usize>,
+    /// 1/U_kk: the back substitution multiplies (a division on its dependency chain costs 3×).
+    inverse_diagonal: Vec<f64>,
+}
+
+impl BandLu {
+    pub fn new(n: usize, kl: usize, ku: usize) -> BandLu {
+        BandLu {
+            n,
+            kl,
+            ku,
+            values: vec![0.0; n * (2 * kl + ku + 1)],
+            pivots: vec![0; n],
+            inverse_diagonal: vec![0.0; n],
+        }
+    }
+
+    pub fn size(&self) -> usize {
+        self.n
+    }
+
+    fn width(&self) -> usize {
+        2 * self.kl + self.ku + 1
+    }
+
+    #[inline]
+    fn at(&self, i: usize, j: usize) -> usize {
+        i * self.width() + j + self.kl - i
+    }
+
+    /// Zeroes the matrix (before an assembly).
+    pub fn clear(&mut self) {
+        self.values.fill(0.0);
+    }
+
+    /// Adds `v` to entry (i, j), which must lie in the band.
+    #[inline]
+    pub fn add(&mut self, i: usize, j: usize, v: f64) {
+        debug_assert!(j + self.kl >= i && j <= i + self.ku, "({i}, {j}) outside the band");
+        let k = self.at(i, j);
+        self.values[k] += v;
+    }
+
+    /// Entry (i, j) of the matrix (before factorising) or of its factors (after).
+    pub fn get(&self, i: usize, j: usize) -> f64 {
+        if j + self.kl < i || j > i + self.kl + self.ku {
+            return 0.0;
+        }
+        self.values[self.at(i, j)]
+    }
+
+    /// Factorises in place: P A = L U.
+    pub fn factorize(&mut self) -> Result<(), SolverError> {
+        let (n, kl, ku) = (self.n, self.kl, self.ku);
+        for k in 0..n {
+            let last = (k + kl).min(n - 1);
+            let mut p = k;
+            let mut largest = self.values[self.at(k, k)].abs();
+            for i in k + 1..=last {
+                let v = self.values[self.at(i, k)].abs();
+                if v > largest {
+                    (p, largest) = (i, v);
+                }
+            }
+            if largest == 0.0 || !largest.is_finite() {
+                return Err(SolverError::BandedSingular { column: k });
+            }
+            self.pivots[k] = p;
+            let right = (k + kl + ku).min(n - 1);
+            if p != k {
+                for j in k..=right {
+                    let (a, b) = (self.at(k, j), self.at(p, j));
+                    self.values.swap(a, b);
+                }
+            }
+            let pivot = self.values[self.at(k, k)];
+            self.inverse_diagonal[k] = 1.0 / pivot;
+            for i in k + 1..=last {
+                let ik = self.at(i, k);
+                let l = self.values[ik] * self.inverse_diagonal[k];
+                self.values[ik] = l;
+                if l != 0.0 {
+                    let (row_i, row_k) = (self.at(i, k + 1), self.at(k, k + 1));
+                    for d in 0..right - k {
+                        self.values[row_i + d] -= l * self.values[row_k + d];
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Solves A x = b in place with the factors of [`BandLu::factorize`].
+    pub fn solve_in_place(&self, b: &mut [f64]) {
+        let (n, kl, ku) = (self.n, self.kl, self.ku);
+        let width = self.width();
+        for k in 0..n {
+            let p = self.pivots[k];
+            if p != k {
+                b.swap(k, p);
+            }
+            let bk = b[k];
+            // L's column k runs down the rows, one storage row minus one apart.
+            let mut at = self.at(k, k) + width - 1;
+            for bi in &mut b[k + 1..=(k + kl).min(n - 1)] {
+                *bi -= self.values[at] * bk;
+                at += width - 1;
+            }
+        }
+        for k in (0..n).rev() {
+            let right = (k + kl + ku).min(n - 1);
+            let row = &self.values[self.at(k, k)..=self.at(k, right)];
+            b[k] = (b[k] - dot(&row[1..], &b[k + 1..=right])) * self.inverse_diagonal[k];
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -185,6 +329,46 @@ mod tests {
         let mut x = b.to_vec();
         solver.solve_in_place(&mut x);
         x
+    }
+
+    #[test]
+    fn band_lu_solves_a_banded_system_that_needs_pivoting() {
+        // A tridiagonal-plus matrix with a zero leading entry: only row exchanges factorise it.
+        let n = 9;
+        let (kl, ku) = (2, 1);
+        let entry = |i: usize, j: usize| -> f64 {
+            if i == 0 && j == 0 {
+                0.0
+            } else if i == j {
+                3.0 + i as f64
+            } else if j + kl >= i && j <= i + ku {
+                1.0 + 0.5 * (i as f64) - 0.25 * (j as f64)
+            } else {
+                0.0
+            }
+        };
+        let mut band = BandLu::new(n, kl, ku);
+        for i in 0..n {
+            for j in 0..n {
+                if entry(i, j) != 0.0 {
+                    band.add(i, j, entry(i, j));
+                }
+            }
+        }
+        let x_true: Vec<f64> = (0..n).map(|i| (i as f64 * 0.7).sin() + 1.0).collect();
+        let mut b: Vec<f64> = (0..n).map(|i| (0..n).map(|j| entry(i, j) * x_true[j]).sum()).collect();
+        band.factorize().unwrap();
+        band.solve_in_place(&mut b);
+        for (x, t) in b.iter().zip(&x_true) {
+            assert!((x - t).abs() < 1e-12, "{x} vs {t}");
+        }
+        let mut singular = BandLu::new(3, 1, 1);
+        singular.add(0, 1, 1.0);
+        singular.add(1, 2, 1.0);
+        assert!(matches!(
+            singular.factorize(),
+            Err(SolverError::BandedSingular { column: 0 })
+        ));
     }
 
     #[test]

@@ -1,0 +1,150 @@
+//! The 1D tier's own solver ([`hobtwin::column`]) against the same column solved by `Twin` (one
+//! Q9 element across, a symmetry side): the same model, so the same numbers up to the Newton
+//! tolerance and the Q9 column's radial round-off; and its own energy and water balances.
+
+use hobtwin::scene::Scene;
+use hobtwin::simulate::Row;
+
+fn column_scene(name: &str) -> Scene {
+    let mut s = Scene::load(std::path::Path::new(&format!("twin-config/{name}.toml"))).unwrap();
+    s.mesh.column = true;
+    s.mechanics = None;
+    s
+}
+
+/// Largest |difference| over the rows of core, z2mm, top (°C), weight loss and the three
+/// moisture zones (%).
+fn largest_differences(a: &[Row], b: &[Row]) -> [f64; 5] {
+    assert_eq!(a.len(), b.len());
+    let mut worst = [0.0f64; 5];
+    for (x, y) in a.iter().zip(b) {
+        assert!((x.t_s - y.t_s).abs() < 1e-9, "rows at {} and {}", x.t_s, y.t_s);
+        let zones = [
+            (x.moisture_lower_pct - y.moisture_lower_pct).abs(),
+            (x.moisture_center_pct - y.moisture_center_pct).abs(),
+            (x.moisture_upper_pct - y.moisture_upper_pct).abs(),
+        ];
+        let d = [
+            (x.core_c - y.core_c).abs(),
+            (x.z2mm_c - y.z2mm_c).abs(),
+            (x.top_c - y.top_c).abs(),
+            (x.weight_loss_pct - y.weight_loss_pct).abs(),
+            zones.iter().cloned().fold(0.0, f64::max),
+        ];
+        for (w, v) in worst.iter_mut().zip(d) {
+            assert!(v.is_finite(), "a non-finite output at t = {}", x.t_s);
+            *w = w.max(v);
+        }
+    }
+    worst
+}
+
+#[test]
+fn the_1d_solver_matches_the_column_solved_by_the_2d_twin() {
+    for name in ["burger-f2", "burger-f5", "gel-f2", "gel-f5"] {
+        let scene = column_scene(name);
+        let lean = hobtwin::column::simulate(&scene).unwrap();
+        let q9 = hobtwin::simulate::simulate_with_forecasts(&scene, None, |_| {}).unwrap();
+        let d = largest_differences(&lean.rows, &q9.rows);
+        println!(
+            "{name}: 1D solver {:.4} s ({} unknowns, {} steps), 2D twin's column {:.4} s ({} unknowns); largest \
+             differences: core {:.4} °C, z2mm {:.4} °C, top {:.4} °C, weight loss {:.4} %, moisture {:.4} %",
+            lean.wall_time_s, lean.unknowns, lean.steps, q9.wall_time_s, q9.unknowns, d[0], d[1], d[2], d[3], d[4]
+        );
+        // Both solve the same 1D model, but the Q9 column is not quite uniform along r: its top
+        // face lumps the evaporation onto its three nodes with 2πr weights (none on the axis), so
+        // its top differs by ~0.1 °C of 40 °C, its core by ~0.01 °C (0.02 °C for the gel, whose
+        // water moves most).
+        assert!(d[0] < 0.05, "{name}: core differs by {} °C", d[0]);
+        assert!(d[1] < 0.1, "{name}: z2mm differs by {} °C", d[1]);
+        assert!(d[2] < 0.2, "{name}: top differs by {} °C", d[2]);
+        assert!(d[3] < 0.01, "{name}: weight loss differs by {} %", d[3]);
+        assert!(d[4] < 0.05, "{name}: moisture differs by {} %", d[4]);
+        // Energies: the hob's since placement (whole hob) and the product's (scaled to the whole product).
+        let (a, b) = (lean.rows.last().unwrap(), q9.rows.last().unwrap());
+        assert!(
+            (a.energy_j - b.energy_j).abs() < 1e-4 * b.energy_j,
+            "{name}: hob energy"
+        );
+        assert!(
+            (a.absorbed_energy_j - b.absorbed_energy_j).abs() < 2e-3 * b.absorbed_energy_j,
+            "{name}: absorbed {} vs {}",
+            a.absorbed_energy_j,
+            b.absorbed_energy_j
+        );
+        assert!(
+            lean.unknowns * 3 <= q9.unknowns,
+            "the 1D solver has a third of the unknowns"
+        );
+    }
+}
+
+#[test]
+fn the_1d_solver_conserves_energy_and_water() {
+    for name in ["burger-f5", "gel-f5"] {
+        let sim = hobtwin::column::simulate(&column_scene(name)).unwrap();
+        let energy = sim.energy_balance.residual_fraction;
+        let water = sim.water_balance.unwrap().residual_fraction;
+        println!("{name}: energy residual {energy:.2e} of supplied, water {water:.2e} of initial");
+        // Exact but for the Newton tolerance (10⁻⁴ K on every step), as the 2D twin's.
+        assert!(energy.abs() < 1e-5, "{name}: energy residual {energy}");
+        assert!(water.abs() < 1e-5, "{name}: water residual {water}");
+        assert!(sim.energy_balance.evaporation_j > 0.0 && sim.water_balance.unwrap().evaporated_kg > 0.0);
+    }
+}
+
+#[test]
+fn the_1d_solver_on_a_measured_pan_matches_the_2d_twin() {
+    let scene = column_scene("burger-f5");
+    // A pan that heats, holds and sags (°C every second).
+    let series: Vec<(f64, f64)> = (0..300)
+        .map(|i| {
+            let t = i as f64;
+            (
+                1.0,
+                120.0 + 80.0 * (1.0 - (-t / 40.0).exp()) - 0.05 * (t - 150.0).max(0.0),
+            )
+        })
+        .collect();
+    let lean = hobtwin::column::simulate_measured_pan(&scene, &series).unwrap();
+    let q9 = {
+        let mut twin = hobtwin::Twin::new(hobtwin::driver::measured_pan_scene(&scene, series[0].1)).unwrap();
+        twin.place_product().unwrap();
+        series
+            .iter()
+            .map(|&(dt, pan_c)| {
+                twin.step(
+                    dt,
+                    &hobtwin::Inputs {
+                        pan_temperature_k: Some(pan_c + 273.15),
+                        ..Default::default()
+                    },
+                )
+                .unwrap()
+            })
+            .collect::<Vec<_>>()
+    };
+    let rows = |o: &[hobtwin::Outputs]| o.iter().map(Row::from_outputs).collect::<Vec<_>>();
+    let d = largest_differences(&rows(&lean), &rows(&q9));
+    println!(
+        "measured pan: core {:.4} °C, z2mm {:.4} °C, top {:.4} °C, weight loss {:.4} %",
+        d[0], d[1], d[2], d[3]
+    );
+    assert!(d[0] < 0.02 && d[1] < 0.1 && d[2] < 0.2 && d[3] < 0.01, "{d:?}");
+}
+
+#[test]
+fn a_column_scene_runs_on_the_1d_solver_offline() {
+    let scene = column_scene("gel-f2");
+    let sim = hobtwin::simulate::simulate(&scene, |_| {}).unwrap();
+    let lean = hobtwin::column::simulate(&scene).unwrap();
+    assert_eq!(sim.unknowns, lean.unknowns);
+    assert_eq!(sim.rows.last().unwrap().core_c, lean.rows.last().unwrap().core_c);
+    // A scene with mechanics is not a column: refused with the reason.
+    let mut with_mechanics = column_scene("burger-f2");
+    with_mechanics.mechanics = Scene::load(std::path::Path::new("twin-config/burger-f2.toml"))
+        .unwrap()
+        .mechanics;
+    let err = hobtwin::column::simulate(&with_mechanics).unwrap_err().to_string();
+    assert!(err.contains("mechanics"), "{err}");
+}
