@@ -1048,6 +1048,8 @@ impl ColumnTwin {
                 && last_update <= JACOBIAN_REUSE_CONTRACTION * previous_update
                 && iterations < MAX_STALE_ITERATIONS;
             let need_jacobian = !(factored && (contracting || stale_contracting));
+            // The step's last assembly, at the converged iterate, gives its moments and rates and
+            // needs no Jacobian.
             let converged = iterations > 0 && last_update <= tolerance_k;
             let rates = self.assemble(
                 &u,
@@ -1092,8 +1094,7 @@ impl ColumnTwin {
             self.matrix.solve_in_place(&mut self.residual);
             previous_update = last_update;
             last_update = 0.0;
-            for (k, (x, d)) in u.iter_mut().zip(&self.residual).enumerate() {
-                *x += d;
+            for (k, d) in self.residual.iter().enumerate() {
                 let scaled = if self.is_water(k) {
                     water_scale * d.abs()
                 } else {
@@ -1109,6 +1110,9 @@ impl ColumnTwin {
                 last_update = f64::INFINITY;
             }
             iterations += 1;
+            for (x, d) in u.iter_mut().zip(&self.residual) {
+                *x += d;
+            }
         };
         self.stats.newton_iterations += iterations;
         let is_backward_euler = weights.a2 == 0.0 && weights.theta == 1.0;

@@ -17,7 +17,8 @@
 //!   G′(T): Eqs. 3, 6, 33), [`hyperelastic`] (the neo-Hookean law with growth, Eqs. 2–12) and
 //!   [`mechanics`] (quasi-static equilibrium on the product mesh, Newton).
 //! - The twin: [`scene`] (TOML scenes, validated once), [`twin`] (`Model`, `TwinState`,
-//!   `Twin::step`), [`simulate`] (offline runs, CSV), [`bench`] (refinement studies and timing),
+//!   `Twin::step`), [`column`] (the 1D tier's own solver: line elements, band LU),
+//!   [`simulate`] (offline runs, CSV), [`work_precision`] (tiers, the sweep, error budgets), [`bench`] (refinement studies and timing),
 //!   [`calibrate`] (fitting parameters to measured outcomes), [`analytical`] (closed-form
 //!   reference solutions).
 //! - Live: [`payload`] (the Zenoh topics' JSON and its validation), [`driver`] (one hob's twin

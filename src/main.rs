@@ -132,7 +132,7 @@ enum Command {
 
 #[derive(Subcommand)]
 enum BenchKind {
-    /// Work-precision: for each scene, runs every tier (full, no mechanics, heat only), with a
+    /// Work-precision: for each scene, runs every tier (full, no mechanics, heat only, 1D), with a
     /// simulated and a measured pan, at each mesh level, time step and integrator; times each
     /// (median of repeats) and measures each output's error against the full model on the finest
     /// mesh with the shortest steps; writes the CSV and the SVG diagram and prints the Pareto

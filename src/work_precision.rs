@@ -25,7 +25,8 @@ pub enum Tier {
     /// Heat and water on a column along the axis: 1D through the thickness, with no radial
     /// effects — rim, side evaporation, dripping, the pan's uncovered ring — and the pan as the
     /// column under it. No mechanics: a narrow column's shrinkage is not the disc's (its layers'
-    /// lateral strains are tied by the whole disc, not by their neighbours in a column).
+    /// lateral strains are tied by the whole disc, not by their neighbours in a column). Runs on
+    /// its own 1D solver (line elements, band LU).
     #[value(name = "1d")]
     #[serde(rename = "1d")]
     Column,
@@ -280,8 +281,13 @@ pub fn sweep(scene: &Scene, config: &SweepConfig, mut log: impl FnMut(&str)) -> 
                             })
                             .and_then(|(outputs, wall, repeats)| {
                                 let rows: Vec<Row> = outputs.iter().map(Row::from_outputs).collect();
-                                let model = crate::twin::Model::new(crate::driver::measured_pan_scene(&s, 20.0))?;
-                                Ok((rows, model.unknowns(), pan_series.len(), wall, repeats))
+                                let measured = crate::driver::measured_pan_scene(&s, 20.0);
+                                let unknowns = if measured.mesh.column {
+                                    crate::column::ColumnModel::new(&measured)?.unknowns()
+                                } else {
+                                    crate::twin::Model::new(measured)?.unknowns()
+                                };
+                                Ok((rows, unknowns, pan_series.len(), wall, repeats))
                             })
                         } else {
                             timed(config.repeats, config.max_timed_s, || simulate(&s, |_| {}))
