@@ -979,6 +979,13 @@ impl ColumnTwin {
             pieces = pieces.max((remaining / time.max_step_s - 1e-9).ceil());
             if self.steps_since_restart > 0 {
                 pieces = pieces.max((remaining / (MAX_STEP_RATIO * self.last_step_s) - 1e-9).ceil());
+                pieces = crate::twin::one_piece_fewer_to_grow(
+                    remaining,
+                    pieces,
+                    self.last_step_s,
+                    self.next_step_s,
+                    time.max_step_s,
+                );
             }
             let h = remaining / pieces;
             match self.substep(h, inputs) {

@@ -172,20 +172,6 @@ impl SparseSolver {
     }
 }
 
-/// x·y with four partial sums (the order of a plain sum keeps the compiler from vectorising it).
-#[inline]
-fn dot(x: &[f64], y: &[f64]) -> f64 {
-    let mut partial = [0.0; 4];
-    let (xc, yc) = (x.chunks_exact(4), y.chunks_exact(4));
-    let tail: f64 = xc.remainder().iter().zip(yc.remainder()).map(|(a, b)| a * b).sum();
-    for (a, b) in xc.zip(yc) {
-        for i in 0..4 {
-            partial[i] += a[i] * b[i];
-        }
-    }
-    (partial[0] + partial[1]) + (partial[2] + partial[3]) + tail
-}
-
 /// A square band matrix and its LU factorisation with partial pivoting, in place (as LAPACK's
 /// `gbtrf`/`gbtrs`). For the 1D tier's systems of a few dozen unknowns a band of half-width ~7
 /// costs n·kl·(kl + ku) flops, far below a general sparse factorisation's set-up per call.
@@ -306,10 +292,17 @@ impl BandLu {
                 at += width - 1;
             }
         }
+        // Back substitution by columns: once x_k is known it leaves the rows above, whose updates
+        // are independent of each other; row by row, every x_k would wait on a dot product.
         for k in (0..n).rev() {
-            let right = (k + kl + ku).min(n - 1);
-            let row = &self.values[self.at(k, k)..=self.at(k, right)];
-            b[k] = (b[k] - dot(&row[1..], &b[k + 1..=right])) * self.inverse_diagonal[k];
+            let xk = b[k] * self.inverse_diagonal[k];
+            b[k] = xk;
+            let top = k.saturating_sub(kl + ku);
+            let mut at = self.at(top, k);
+            for bi in &mut b[top..k] {
+                *bi -= self.values[at] * xk;
+                at += width - 1;
+            }
         }
     }
 }

@@ -952,6 +952,22 @@ impl StepWeights {
     }
 }
 
+/// Equal pieces rounded to the nearest count can lock the step: with a growth below ~4/3, 5 s
+/// split at a wanted 3.25 s rounds to two pieces of 2.5 s, the step after wants 3.25 s again,
+/// and `max_step_s` = 5 s is never reached. Where the rounded step would not grow although growth
+/// is wanted, one piece fewer is taken if that stays within the largest step and the ratio limit.
+/// (With the default growth 1.5 the rounding never locks, and nothing changes.)
+pub(crate) fn one_piece_fewer_to_grow(remaining: f64, pieces: f64, last_s: f64, next_s: f64, max_step_s: f64) -> f64 {
+    let h = remaining / pieces;
+    if pieces > 1.0 && h <= last_s * (1.0 + 1e-12) && next_s > last_s * (1.0 + 1e-12) {
+        let longer = remaining / (pieces - 1.0);
+        if longer <= max_step_s * (1.0 + 1e-9) && longer <= MAX_STEP_RATIO * last_s * (1.0 + 1e-9) {
+            return pieces - 1.0;
+        }
+    }
+    pieces
+}
+
 /// The evolving state of a twin; cloning it forks the twin.
 #[derive(Debug, Clone)]
 pub struct TwinState {
@@ -1515,7 +1531,9 @@ impl Twin {
             let mut pieces = (remaining / self.state.next_step_s).round().max(1.0);
             pieces = pieces.max((remaining / max_step_s - 1e-9).ceil());
             if self.state.steps_since_restart > 0 {
-                pieces = pieces.max((remaining / (MAX_STEP_RATIO * self.state.last_step_s) - 1e-9).ceil());
+                let last = self.state.last_step_s;
+                pieces = pieces.max((remaining / (MAX_STEP_RATIO * last) - 1e-9).ceil());
+                pieces = one_piece_fewer_to_grow(remaining, pieces, last, self.state.next_step_s, max_step_s);
             }
             let h = remaining / pieces;
             match self.substep(h, inputs) {

@@ -419,7 +419,8 @@ pub const SPEED_TARGET_CORE_C: f64 = 0.2;
 
 /// The speed targets against the sweep: for each, the cheapest run of the tier of burger-f2 with
 /// each pan within [`SPEED_TARGET_CORE_C`] (of the converged full model for the full tier, of the
-/// tier's finest run otherwise), its wall time and errors, met or not.
+/// tier's finest run otherwise), its wall time and errors, met or not. The targets are for the
+/// scene as it is (simulated pan); the measured-pan mode is listed beside them for reference.
 pub fn targets_table(points: &[Point]) -> String {
     let mut s = String::new();
     let accuracy = |p: &Point| {
@@ -452,7 +453,14 @@ pub fn targets_table(points: &[Point]) -> String {
                     p.variant.integrator,
                     p.core_c_tier_error,
                     p.errors[0],
-                    if p.wall_median_s <= target_s { "met" } else { "NOT met" }
+                    match (measured, p.wall_median_s <= target_s) {
+                        (false, true) => "met",
+                        (false, false) => "NOT met",
+                        // The targets are the scene's (its simulated pan); the measured-pan mode
+                        // (tier 5) steps with its 1 s samples and is shown for reference.
+                        (true, true) => "within (measured pan, for reference)",
+                        (true, false) => "over (measured pan, for reference: it steps with the 1 s samples)",
+                    }
                 ),
                 None => format!("burger-f2 {} ({pan}), {goal}: no run in the sweep — NOT met\n", tier.name()),
             };

@@ -148,3 +148,25 @@ fn a_column_scene_runs_on_the_1d_solver_offline() {
     let err = hobtwin::column::simulate(&with_mechanics).unwrap_err().to_string();
     assert!(err.contains("mechanics"), "{err}");
 }
+
+#[test]
+fn a_slow_step_growth_still_reaches_the_largest_step() {
+    // Growth 1.3 and 5 s output rows: rounding 5 s into pieces of the wanted 3.25 s gave two of
+    // 2.5 s for ever, so `max_step_s = 5` never took effect. Both solvers now reach it.
+    let mut b1 = Scene::load(std::path::Path::new("twin-config/bench/b1-f2.toml")).unwrap();
+    assert_eq!(b1.time.step_growth, 1.3);
+    b1.time.max_step_s = 5.0;
+    let twin = hobtwin::simulate::simulate(&b1, |_| {}).unwrap();
+    let mut column = column_scene("gel-f2");
+    column.time.step_growth = 1.3;
+    column.time.max_step_s = 5.0;
+    let lean = hobtwin::column::simulate(&column).unwrap();
+    // The ramp from 0.01 s to 5 s at ×1.3 takes 24 steps; then one step per 5 s row.
+    for (what, steps, duration) in [("2D twin", twin.steps, 660.0), ("1D solver", lean.steps, 660.0 + 110.0)] {
+        println!("{what}: {steps} steps");
+        assert!(
+            (steps as f64) < duration / 5.0 + 2.0 * 30.0,
+            "{what}: {steps} steps: the step stays below max_step_s"
+        );
+    }
+}

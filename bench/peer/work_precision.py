@@ -92,7 +92,7 @@ def main():
     ap.add_argument("--hobtwin", required=True, help="the hobtwin binary")
     ap.add_argument("--meshes", nargs="+", default=["4x5", "6x8", "8x10", "10x12", "12x15"], help="radial x axial")
     ap.add_argument("--peer-dts", nargs="+", type=float, default=[1.0, 2.5, 5.0])
-    ap.add_argument("--hobtwin-steps", nargs="+", type=float, default=[0.5, 1.0, 2.5])
+    ap.add_argument("--hobtwin-steps", nargs="+", type=float, default=[0.5, 1.0, 2.5, 5.0])
     ap.add_argument("--tols", nargs="+", type=float, default=[1e-6, 1e-4], help="Newton tolerances (K)")
     ap.add_argument("--repeats", type=int, default=3, help="timed runs of each peer configuration (median)")
     ap.add_argument("--hobtwin-repeats", type=int, default=7, help="timed hobtwin runs (median; each is short)")
