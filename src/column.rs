@@ -13,7 +13,9 @@
 //!
 //! Offline runs of the 1D tier (`simulate`, the work-precision sweep) use it; the live twin, which
 //! needs forks, events and doneness, runs the same column through `Twin`. The two agree to the
-//! Newton tolerance and the radial round-off of the Q9 column (test `tests/column.rs`).
+//! Newton tolerance (test `tests/column.rs`). Not here: the heat–water splitting (`time.coupling`;
+//! the monolithic solve gives the same answer to the tolerance) and the forecasts' perturbed
+//! contact conductance.
 //!
 //! Unknowns: pan temperatures bottom to top, then per product node its temperature and, with the
 //! moisture model, its water concentration (interleaved, so the Jacobian is a narrow band).
@@ -33,9 +35,7 @@ use crate::quadrature::GAUSS_3;
 use crate::scene::{Integrator, PanConfig, Scene};
 use crate::simulate::{Row, Simulation};
 use crate::solver::BandLu;
-use crate::twin::{
-    Inputs, NodeSample, Outputs, SolverStats, TwinError, MOISTURE_LOWER_M, MOISTURE_SAMPLE_RADIUS_M, MOISTURE_UPPER_M,
-};
+use crate::twin::{Inputs, NodeSample, Outputs, SolverStats, TwinError, MOISTURE_LOWER_M, MOISTURE_UPPER_M};
 
 /// As `Twin`'s: the largest ratio of consecutive steps (BDF2's variable-step zero-stability).
 const MAX_STEP_RATIO: f64 = 2.0;
@@ -135,6 +135,13 @@ pub struct ColumnModel {
     product_initial_mass_kg_m2: f64,
     /// Sub- and super-diagonals of the Jacobian.
     band: (usize, usize),
+    /// The product waiting off the pan is in exact equilibrium (uniform and, with water, below its
+    /// boiling point): its unknowns can be frozen until placement. Otherwise it evolves insulated,
+    /// as in `Twin`.
+    rests_in_equilibrium: bool,
+    /// The control law's sensor column lies within the band of the rest (a thin pan mesh): it
+    /// goes in the matrix; else Sherman–Morrison applies it.
+    sensor_column_in_band: bool,
 }
 
 impl ColumnModel {
@@ -324,8 +331,6 @@ impl ColumnModel {
                 ],
             }
         });
-        // The moisture zones are sampled within r ≤ 10 mm: all of a column.
-        debug_assert!(crate::mesh::column_width_m(height) <= MOISTURE_SAMPLE_RADIUS_M);
 
         let hob = match (&scene.hob, pan_radius) {
             (Some(h), Some(radius)) => {
@@ -380,15 +385,26 @@ impl ColumnModel {
             hc_w_m2k: scene.contact.conductance_w_m2k,
             initial_water_kg_m3,
             band: (0, 0),
+            sensor_column_in_band: false,
+            rests_in_equilibrium: scene
+                .moisture
+                .as_ref()
+                .is_none_or(|m| scene.product.initial_temperature_c < m.boiling_point_c),
             scene: scene.clone(),
         };
         model.band = model.bandwidth();
+        model.sensor_column_in_band = model.hob.is_some() && pan_nodes <= model.band.0 + 1;
         Ok(model)
     }
 
     /// Number of unknowns.
     pub fn unknowns(&self) -> usize {
         self.unknowns
+    }
+
+    /// The product's footprint πR² (m²): per-unit-area figures times this are the whole product's.
+    fn footprint_m2(&self) -> f64 {
+        std::f64::consts::PI * self.scene.product.radius_m.powi(2)
     }
 
     /// The band of the Jacobian: the widest (row − column, column − row) of every term below.
@@ -429,9 +445,7 @@ impl ColumnModel {
         if self.pan_nodes > 0 {
             let (pan_top, bottom) = (self.pan_nodes - 1, self.temperature_index[self.pan_nodes]);
             pairs.extend([(pan_top, bottom), (bottom, pan_top)]);
-            for i in 0..self.pan_nodes {
-                pairs.push((i, 0)); // the control law's sensor column
-            }
+            // The control law's sensor column is applied by Sherman–Morrison, outside the band.
         }
         pairs.iter().fold((0, 0), |(kl, ku), &(i, j)| {
             (kl.max(i.saturating_sub(j)), ku.max(j.saturating_sub(i)))
@@ -464,27 +478,29 @@ impl ColumnModel {
     }
 }
 
-/// Adds a water flux j(T, c) (kg/(m² s), with its derivatives) leaving the product at node
-/// (`ti`, `ci`) and taking (λL + h_w) j of energy; returns (j, energy flux).
+/// Adds a water flux j(T, c) (kg/(m² s), with its derivatives) leaving the product from the water
+/// volume of node (`ti`, `ci`), taking (λL + h_w) j of energy from the FE rows that volume's
+/// energy is spread over (`rows`, as `Twin`'s `scatter_water_face`); returns (j, energy flux).
 #[allow(clippy::too_many_arguments)] // the assembly's buffers, passed through
 fn outflow(
     flux: &mut [f64],
     jac: &mut Jacobian,
     theta: f64,
-    ti: usize,
-    ci: usize,
+    (ti, ci): (usize, usize),
+    rows: &CellRows,
     latent: f64,
     (j, j_t, j_c): (f64, f64, f64),
-    cw: f64,
-    hw: f64,
+    (hw, cw): (f64, f64),
 ) -> (f64, f64) {
     let e = latent + hw;
-    flux[ti] += e * j;
     flux[ci] += j;
-    jac.add(ti, ti, theta * (e * j_t + cw * j));
-    jac.add(ti, ci, theta * e * j_c);
     jac.add(ci, ti, theta * j_t);
     jac.add(ci, ci, theta * j_c);
+    for &(row, weight) in &rows.0 {
+        flux[row] += weight * e * j;
+        jac.add(row, ti, theta * weight * (e * j_t + cw * j));
+        jac.add(row, ci, theta * weight * e * j_c);
+    }
     (j, e * j)
 }
 
@@ -555,6 +571,10 @@ pub struct ColumnTwin {
     candidate: Vec<f64>,
     /// Per product node, its side of the water links (evaluated once per assembly).
     link_ends: Vec<LinkEnd>,
+    /// The control law's Jacobian column (zero below the pan) and A⁻¹ of it, when active.
+    power_column: Vec<f64>,
+    power_column_solution: Vec<f64>,
+    power_column_active: bool,
 }
 
 impl ColumnTwin {
@@ -606,6 +626,9 @@ impl ColumnTwin {
             history: vec![0.0; n],
             candidate: vec![0.0; n],
             link_ends: vec![LinkEnd::default(); model.water_index.len()],
+            power_column: vec![0.0; n],
+            power_column_solution: vec![0.0; n],
+            power_column_active: false,
             model,
         };
         twin.evaluate_current();
@@ -654,13 +677,17 @@ impl ColumnTwin {
 
     /// Puts the product on the pan: contact, evaporation and the product's faces start, and the
     /// time integration restarts (as `Twin::place_product`).
-    pub fn place_product(&mut self) {
+    pub fn place_product(&mut self) -> Result<(), TwinError> {
+        if self.placed_at_s.is_some() {
+            return Err(TwinError::AlreadyPlaced);
+        }
         self.placed_at_s = Some(self.clock_s);
         self.steps_since_restart = 0;
         self.next_step_s = self.model.scene.time.first_step_s;
         self.ledger_at_placement = self.ledger;
         self.product_enthalpy_at_placement_j_m2 = self.stored_enthalpy().1;
         self.evaluate_current();
+        Ok(())
     }
 
     /// Preheats the pan as the scene's hob says (as `Twin::preheat_and_place`), then places the product.
@@ -679,8 +706,7 @@ impl ColumnTwin {
                 }
             }
         }
-        self.place_product();
-        Ok(())
+        self.place_product()
     }
 
     fn pan_sensor_k(&self) -> f64 {
@@ -707,7 +733,9 @@ impl ColumnTwin {
         let m = &self.model;
         let (ch, theta) = (weights.a0 / h, weights.theta);
         if need_jacobian {
+            // The factors of an earlier step live in the same storage: they are gone.
             self.matrix.clear();
+            self.factored_for = None;
         }
         let jac = &mut Jacobian {
             band: &mut self.matrix,
@@ -848,17 +876,15 @@ impl ColumnTwin {
                 let (rho_v, drho_v) = saturated_vapour_density(t);
                 let (a, da) = w.law.availability(c);
                 let (r, dr) = smooth_ramp(rho_v * a - rho_air, 1e-4);
-                let (hw, cw) = water_enthalpy(t);
                 let (mass, energy) = outflow(
                     flux,
                     jac,
                     theta,
-                    top,
-                    ci,
+                    (top, ci),
+                    w.cell_rows.last().expect("product nodes"),
                     w.law.latent_heat_j_kg,
                     (hm * r, hm * dr * drho_v * a, hm * dr * rho_v * da),
-                    cw,
-                    hw,
+                    water_enthalpy(t),
                 );
                 rates.free_face_evaporation_kg_s += mass;
                 rates.evaporation_w += energy;
@@ -904,17 +930,15 @@ impl ColumnTwin {
                     let latent = law.latent_heat_j_kg;
                     let (q, dq) = law.heat_flux(t);
                     let (a, da) = w.law.availability(u[ci]);
-                    let (hw, cw) = water_enthalpy(t);
                     let (mass, energy) = outflow(
                         flux,
                         jac,
                         theta,
-                        bottom,
-                        ci,
+                        (bottom, ci),
+                        &w.cell_rows[0],
                         latent,
                         (q * a / latent, dq * a / latent, q * da / latent),
-                        cw,
-                        hw,
+                        water_enthalpy(t),
                     );
                     rates.contact_evaporation_kg_s += mass;
                     rates.evaporation_w += energy;
@@ -939,9 +963,17 @@ impl ColumnTwin {
             };
             rates.hob_w = power;
             rates.deposited_w = hob.efficiency * power * hob.per_area;
+            // ∂/∂T_sensor of the power: a column at the sensor (the pan's bottom node), in the
+            // band when the pan's rows reach it, else a rank-one term u e₀ᵀ for Sherman–Morrison.
+            self.power_column_active = slope != 0.0 && !m.sensor_column_in_band;
             for (i, &w) in hob.power_weights.iter().enumerate() {
                 flux[i] -= hob.efficiency * power * w;
-                jac.add(i, 0, -theta * hob.efficiency * slope * w);
+                let entry = -theta * hob.efficiency * slope * w;
+                if m.sensor_column_in_band {
+                    jac.add(i, 0, entry);
+                } else {
+                    self.power_column[i] = entry;
+                }
             }
         }
 
@@ -964,11 +996,7 @@ impl ColumnTwin {
 
     /// Advances by `dt_s` with `inputs` held (the sub-stepping of `Twin::step`).
     pub fn step(&mut self, dt_s: f64, inputs: &Inputs) -> Result<(), TwinError> {
-        if !(dt_s.is_finite() && dt_s > 0.0) {
-            return Err(TwinError::InvalidInput(format!(
-                "step length must be a positive number of seconds (got {dt_s})"
-            )));
-        }
+        crate::twin::check_step_inputs(dt_s, inputs)?;
         if let Some(sp) = inputs.setpoint_k {
             self.target_k = sp;
         }
@@ -1019,8 +1047,8 @@ impl ColumnTwin {
         Ok(())
     }
 
-    /// One step by Newton's method (a fresh band LU each iteration: it costs less than an
-    /// assembly); false when a multistep formula would make water negative.
+    /// One step by (modified) Newton's method; false when a multistep formula would make water
+    /// negative.
     fn solve_step(&mut self, h: f64, inputs: &Inputs, weights: Weights, ratio: f64) -> Result<bool, TwinError> {
         let time = &self.model.scene.time;
         let (tolerance_k, max_iterations) = (time.newton_tolerance_k, time.max_newton_iterations);
@@ -1058,14 +1086,8 @@ impl ColumnTwin {
             // The step's last assembly, at the converged iterate, gives its moments and rates and
             // needs no Jacobian.
             let converged = iterations > 0 && last_update <= tolerance_k;
-            let rates = self.assemble(
-                &u,
-                weights,
-                h,
-                inputs,
-                self.placed_at_s.is_none(),
-                need_jacobian && !converged,
-            );
+            let freeze = self.placed_at_s.is_none() && self.model.rests_in_equilibrium;
+            let rates = self.assemble(&u, weights, h, inputs, freeze, need_jacobian && !converged);
             if converged {
                 break rates;
             }
@@ -1099,6 +1121,15 @@ impl ColumnTwin {
                 *r = -*r;
             }
             self.matrix.solve_in_place(&mut self.residual);
+            if self.power_column_active {
+                // Sherman–Morrison for J = A + u e₀ᵀ: x = A⁻¹b − A⁻¹u (x₀ / (1 + (A⁻¹u)₀)).
+                self.power_column_solution.copy_from_slice(&self.power_column);
+                self.matrix.solve_in_place(&mut self.power_column_solution);
+                let factor = self.residual[0] / (1.0 + self.power_column_solution[0]);
+                for (x, y) in self.residual.iter_mut().zip(&self.power_column_solution) {
+                    *x -= factor * y;
+                }
+            }
             previous_update = last_update;
             last_update = 0.0;
             for (k, d) in self.residual.iter().enumerate() {
@@ -1175,7 +1206,7 @@ impl ColumnTwin {
         let m = &self.model;
         let u = &self.unknowns;
         let c = |k: f64| k - ZERO_CELSIUS_K;
-        let product_area = std::f64::consts::PI * m.scene.product.radius_m.powi(2);
+        let product_area = m.footprint_m2();
         let since = self.placed_at_s;
         let has_hob = m.hob.is_some();
         let mut out = Outputs {
@@ -1228,15 +1259,36 @@ impl ColumnTwin {
         out
     }
 
-    /// The energy balance of the column since switch-on (per unit area, J/m²).
+    /// The energy balance since switch-on of the column under the whole product's footprint
+    /// (J; the column's per unit area × πR²).
     pub fn energy_balance(&self) -> EnergyBalance {
         let (pan, product) = self.stored_enthalpy();
-        self.ledger.balance(pan, product)
+        let b = self.ledger.balance(pan, product);
+        let a = self.model.footprint_m2();
+        EnergyBalance {
+            supplied_j: a * b.supplied_j,
+            stored_pan_j: a * b.stored_pan_j,
+            stored_product_j: a * b.stored_product_j,
+            lost_to_air_j: a * b.lost_to_air_j,
+            evaporation_j: a * b.evaporation_j,
+            drip_j: a * b.drip_j,
+            residual_j: a * b.residual_j,
+            residual_fraction: b.residual_fraction,
+        }
     }
 
-    /// The water balance of the column since switch-on (per unit area, kg/m²).
+    /// The water balance since switch-on, scaled to the whole product (kg).
     pub fn water_balance(&self) -> WaterBalance {
-        self.ledger.water_balance(self.water_mass())
+        let b = self.ledger.water_balance(self.water_mass());
+        let a = self.model.footprint_m2();
+        WaterBalance {
+            initial_kg: a * b.initial_kg,
+            remaining_kg: a * b.remaining_kg,
+            evaporated_kg: a * b.evaporated_kg,
+            dripped_kg: a * b.dripped_kg,
+            residual_kg: a * b.residual_kg,
+            residual_fraction: b.residual_fraction,
+        }
     }
 
     /// The fields along the axis now.
@@ -1314,7 +1366,7 @@ pub fn simulate(scene: &Scene) -> Result<Simulation, TwinError> {
 pub fn simulate_measured_pan(scene: &Scene, series: &[(f64, f64)]) -> Result<Vec<Outputs>, TwinError> {
     let first_c = series.first().map_or(scene.product.initial_temperature_c, |s| s.1);
     let mut twin = ColumnTwin::new(ColumnModel::new(&crate::driver::measured_pan_scene(scene, first_c))?);
-    twin.place_product();
+    twin.place_product()?;
     series
         .iter()
         .map(|&(step_s, pan_c)| {
@@ -1328,4 +1380,63 @@ pub fn simulate_measured_pan(scene: &Scene, series: &[(f64, f64)]) -> Result<Vec
             Ok(twin.outputs())
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The assembled Jacobian against central differences of the residual, at a cooking state
+    /// with every term active (boiling, both evaporations, the control law in its proportional
+    /// range, water gradients).
+    #[test]
+    fn the_jacobian_matches_finite_differences() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/twin-config/burger-f5.toml");
+        let mut scene = Scene::load(std::path::Path::new(path)).unwrap();
+        scene.mesh.column = true;
+        scene.mechanics = None;
+        let mut twin = ColumnTwin::new(ColumnModel::new(&scene).unwrap());
+        twin.preheat_and_place().unwrap();
+        twin.step(240.0, &Inputs::default()).unwrap();
+        let u = twin.unknowns.clone();
+        let (weights, h) = (Weights::choose(Integrator::Bdf2, 3, 1.2), 1.5);
+        let residual = |twin: &mut ColumnTwin, u: &[f64]| {
+            twin.assemble(u, weights, h, &Inputs::default(), false, false);
+            twin.residual.clone()
+        };
+        twin.assemble(&u, weights, h, &Inputs::default(), false, true);
+        let (n, matrix) = (u.len(), twin.matrix.clone());
+        let column: Vec<f64> = twin.power_column.clone();
+        assert!(
+            twin.model.sensor_column_in_band,
+            "a one-element pan's sensor column is in the band"
+        );
+        let hob = scene.hob.as_ref().unwrap();
+        assert!(
+            twin.rates.hob_w > 0.0 && twin.rates.hob_w < hob.max_power_w,
+            "the control law is proportional here"
+        );
+        let mut worst = 0.0f64;
+        for j in 0..n {
+            let step = if twin.is_water(j) { 1e-3 } else { 1e-4 };
+            let (mut up, mut down) = (u.clone(), u.clone());
+            up[j] += step;
+            down[j] -= step;
+            let (rp, rm) = (residual(&mut twin, &up), residual(&mut twin, &down));
+            for i in 0..n {
+                let fd = (rp[i] - rm[i]) / (2.0 * step);
+                let exact = matrix.get(i, j)
+                    + if j == 0 && twin.power_column_active {
+                        column[i]
+                    } else {
+                        0.0
+                    };
+                let scale = (0..n).map(|k| matrix.get(i, k).abs()).fold(1e-12, f64::max);
+                let error = (fd - exact).abs() / scale;
+                worst = worst.max(error);
+                assert!(error < 1e-5, "J[{i},{j}] = {exact} vs finite differences {fd}");
+            }
+        }
+        println!("largest relative Jacobian error {worst:.2e}");
+    }
 }

@@ -952,6 +952,33 @@ impl StepWeights {
     }
 }
 
+/// A step's length and inputs, checked before they reach the model: a positive finite length,
+/// finite inputs, a non-negative power.
+pub(crate) fn check_step_inputs(dt_s: f64, inputs: &Inputs) -> Result<(), TwinError> {
+    if !(dt_s.is_finite() && dt_s > 0.0) {
+        return Err(TwinError::InvalidInput(format!(
+            "step length must be a positive number of seconds (got {dt_s})"
+        )));
+    }
+    for (name, v) in [
+        ("pan_temperature_k", inputs.pan_temperature_k),
+        ("power_w", inputs.power_w),
+        ("setpoint_k", inputs.setpoint_k),
+    ] {
+        if let Some(v) = v {
+            if !v.is_finite() {
+                return Err(TwinError::InvalidInput(format!("{name} must be finite (got {v})")));
+            }
+        }
+    }
+    if let Some(p) = inputs.power_w {
+        if p < 0.0 {
+            return Err(TwinError::InvalidInput(format!("power_w must be ≥ 0 (got {p})")));
+        }
+    }
+    Ok(())
+}
+
 /// Equal pieces rounded to the nearest count can lock the step: with a growth below ~4/3, 5 s
 /// split at a wanted 3.25 s rounds to two pieces of 2.5 s, the step after wants 3.25 s again,
 /// and `max_step_s` = 5 s is never reached. Where the rounded step would not grow although growth
@@ -1496,27 +1523,7 @@ impl Twin {
     /// Advances the twin by `dt_s` seconds with `inputs` held over the interval, in sub-steps
     /// graded from `first_step_s` after a discontinuity up to `max_step_s`.
     pub fn step(&mut self, dt_s: f64, inputs: &Inputs) -> Result<Outputs, TwinError> {
-        if !(dt_s.is_finite() && dt_s > 0.0) {
-            return Err(TwinError::InvalidInput(format!(
-                "step length must be a positive number of seconds (got {dt_s})"
-            )));
-        }
-        for (name, v) in [
-            ("pan_temperature_k", inputs.pan_temperature_k),
-            ("power_w", inputs.power_w),
-            ("setpoint_k", inputs.setpoint_k),
-        ] {
-            if let Some(v) = v {
-                if !v.is_finite() {
-                    return Err(TwinError::InvalidInput(format!("{name} must be finite (got {v})")));
-                }
-            }
-        }
-        if let Some(p) = inputs.power_w {
-            if p < 0.0 {
-                return Err(TwinError::InvalidInput(format!("power_w must be ≥ 0 (got {p})")));
-            }
-        }
+        check_step_inputs(dt_s, inputs)?;
         if let Some(sp) = inputs.setpoint_k {
             self.state.target_k = sp;
         }

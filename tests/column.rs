@@ -31,7 +31,11 @@ fn largest_differences(a: &[Row], b: &[Row]) -> [f64; 5] {
             (x.weight_loss_pct - y.weight_loss_pct).abs(),
             zones.iter().cloned().fold(0.0, f64::max),
         ];
-        for (w, v) in worst.iter_mut().zip(d) {
+        let without_water = x.weight_loss_pct.is_nan() && y.weight_loss_pct.is_nan();
+        for (k, (w, v)) in worst.iter_mut().zip(d).enumerate() {
+            if without_water && k >= 3 {
+                continue; // neither has the water outputs
+            }
             assert!(v.is_finite(), "a non-finite output at t = {}", x.t_s);
             *w = w.max(v);
         }
@@ -51,15 +55,13 @@ fn the_1d_solver_matches_the_column_solved_by_the_2d_twin() {
              differences: core {:.4} °C, z2mm {:.4} °C, top {:.4} °C, weight loss {:.4} %, moisture {:.4} %",
             lean.wall_time_s, lean.unknowns, lean.steps, q9.wall_time_s, q9.unknowns, d[0], d[1], d[2], d[3], d[4]
         );
-        // Both solve the same 1D model, but the Q9 column is not quite uniform along r: its top
-        // face lumps the evaporation onto its three nodes with 2πr weights (none on the axis), so
-        // its top differs by ~0.1 °C of 40 °C, its core by ~0.01 °C (0.02 °C for the gel, whose
-        // water moves most).
-        assert!(d[0] < 0.05, "{name}: core differs by {} °C", d[0]);
-        assert!(d[1] < 0.1, "{name}: z2mm differs by {} °C", d[1]);
-        assert!(d[2] < 0.2, "{name}: top differs by {} °C", d[2]);
-        assert!(d[3] < 0.01, "{name}: weight loss differs by {} %", d[3]);
-        assert!(d[4] < 0.05, "{name}: moisture differs by {} %", d[4]);
+        // The same 1D model: the Q9 column is uniform along r (its side a symmetry face), so the
+        // two differ by the Newton tolerance's effect (10⁻⁴ K per step).
+        assert!(d[0] < 0.005, "{name}: core differs by {} °C", d[0]);
+        assert!(d[1] < 0.005, "{name}: z2mm differs by {} °C", d[1]);
+        assert!(d[2] < 0.005, "{name}: top differs by {} °C", d[2]);
+        assert!(d[3] < 0.002, "{name}: weight loss differs by {} %", d[3]);
+        assert!(d[4] < 0.005, "{name}: moisture differs by {} %", d[4]);
         // Energies: the hob's since placement (whole hob) and the product's (scaled to the whole product).
         let (a, b) = (lean.rows.last().unwrap(), q9.rows.last().unwrap());
         assert!(
@@ -67,7 +69,7 @@ fn the_1d_solver_matches_the_column_solved_by_the_2d_twin() {
             "{name}: hob energy"
         );
         assert!(
-            (a.absorbed_energy_j - b.absorbed_energy_j).abs() < 2e-3 * b.absorbed_energy_j,
+            (a.absorbed_energy_j - b.absorbed_energy_j).abs() < 1e-4 * b.absorbed_energy_j,
             "{name}: absorbed {} vs {}",
             a.absorbed_energy_j,
             b.absorbed_energy_j
@@ -130,7 +132,7 @@ fn the_1d_solver_on_a_measured_pan_matches_the_2d_twin() {
         "measured pan: core {:.4} °C, z2mm {:.4} °C, top {:.4} °C, weight loss {:.4} %",
         d[0], d[1], d[2], d[3]
     );
-    assert!(d[0] < 0.02 && d[1] < 0.1 && d[2] < 0.2 && d[3] < 0.01, "{d:?}");
+    assert!(d[0] < 0.005 && d[1] < 0.005 && d[2] < 0.005 && d[3] < 0.002, "{d:?}");
 }
 
 #[test]
@@ -169,4 +171,53 @@ fn a_slow_step_growth_still_reaches_the_largest_step() {
             "{what}: {steps} steps: the step stays below max_step_s"
         );
     }
+}
+
+#[test]
+fn the_1d_solver_matches_the_2d_twin_without_water_and_on_a_thicker_pan_mesh() {
+    // Heat only (the water held, the evaporation sink at the contact as heat), and the pan on
+    // five elements through its thickness (its sensor column then lies outside the band of the
+    // rest and is applied by Sherman–Morrison).
+    let mut heat_only = column_scene("burger-f5");
+    heat_only.moisture = None;
+    let mut thick_pan = column_scene("gel-f2");
+    thick_pan.mesh.pan_axial = 5;
+    for (what, scene) in [("heat only", heat_only), ("pan on 5 elements", thick_pan)] {
+        let lean = hobtwin::column::simulate(&scene).unwrap();
+        let q9 = hobtwin::simulate::simulate_with_forecasts(&scene, None, |_| {}).unwrap();
+        let d = largest_differences(&lean.rows, &q9.rows);
+        println!("{what}: core {:.4} °C, z2mm {:.4} °C, top {:.4} °C", d[0], d[1], d[2]);
+        assert!(d[0] < 0.005 && d[1] < 0.005 && d[2] < 0.005, "{what}: {d:?}");
+        assert!(lean.energy_balance.residual_fraction.abs() < 1e-5, "{what}");
+    }
+}
+
+#[test]
+fn the_1d_solver_refuses_bad_inputs_and_a_second_placement() {
+    let scene = column_scene("burger-f2");
+    let mut twin = hobtwin::column::ColumnTwin::new(hobtwin::column::ColumnModel::new(&scene).unwrap());
+    for (dt, inputs, what) in [
+        (f64::NAN, hobtwin::Inputs::default(), "step length"),
+        (
+            1.0,
+            hobtwin::Inputs {
+                power_w: Some(-5.0),
+                ..Default::default()
+            },
+            "power_w",
+        ),
+        (
+            1.0,
+            hobtwin::Inputs {
+                pan_temperature_k: Some(f64::INFINITY),
+                ..Default::default()
+            },
+            "pan_temperature_k",
+        ),
+    ] {
+        let err = twin.step(dt, &inputs).unwrap_err().to_string();
+        assert!(err.contains(what), "{err}");
+    }
+    twin.place_product().unwrap();
+    assert!(matches!(twin.place_product(), Err(hobtwin::TwinError::AlreadyPlaced)));
 }
