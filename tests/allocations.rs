@@ -139,3 +139,39 @@ fn a_mechanics_update_allocates_nothing() {
     );
     assert!(factorizations > 0, "the updates factorised their tangent");
 }
+
+#[test]
+fn a_step_of_the_1d_solver_allocates_nothing() {
+    // Heat and water with the simulated pan and its control law, then on a measured pan.
+    let scene = Tier::Column.scene(&common::shipped("burger-f5.toml")).unwrap();
+    let mut twin = hobtwin::column::ColumnTwin::new(hobtwin::column::ColumnModel::new(&scene).unwrap());
+    twin.preheat_and_place().unwrap();
+    let inputs = hobtwin::Inputs::default();
+    twin.step(60.0, &inputs).unwrap();
+    let before = allocations();
+    for _ in 0..60 {
+        twin.step(1.0, &inputs).unwrap();
+        let _ = twin.outputs();
+    }
+    let simulated = allocations() - before;
+    let measured = hobtwin::Inputs {
+        pan_temperature_k: Some(480.0),
+        ..Default::default()
+    };
+    let mut on_measured_pan = hobtwin::column::ColumnTwin::new(
+        hobtwin::column::ColumnModel::new(&hobtwin::driver::measured_pan_scene(&scene, 200.0)).unwrap(),
+    );
+    on_measured_pan.place_product().unwrap();
+    on_measured_pan.step(60.0, &measured).unwrap();
+    let before = allocations();
+    for _ in 0..60 {
+        on_measured_pan.step(1.0, &measured).unwrap();
+        let _ = on_measured_pan.outputs();
+    }
+    let measured_count = allocations() - before;
+    println!(
+        "1D solver: {simulated} allocations in 60 one-second steps (simulated pan), {measured_count} (measured pan)"
+    );
+    assert_eq!(simulated, 0, "the 1D solver's steps allocate");
+    assert_eq!(measured_count, 0, "the 1D solver's steps on a measured pan allocate");
+}
