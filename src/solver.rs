@@ -200,10 +200,6 @@ impl BandLu {
         }
     }
 
-    pub fn size(&self) -> usize {
-        self.n
-    }
-
     fn width(&self) -> usize {
         2 * self.kl + self.ku + 1
     }
