@@ -155,24 +155,15 @@ impl ColumnModel {
         let height = scene.product.height_m;
         let product_material = scene.product.material.material(scene.product.water_volume_fraction);
         let initial_water_kg_m3 = scene.product.water_volume_fraction * water::DENSITY_KG_M3;
-        let (pan_z, pan_material, pan_radius) = match &scene.pan {
+        let pan_material = scene.pan.material();
+        let (pan_z, pan_radius) = match scene.pan {
             PanConfig::Simulated {
-                radius_m,
-                thickness_m,
-                density_kg_m3,
-                specific_heat_j_kgk,
-                conductivity_w_mk,
-                ..
+                radius_m, thickness_m, ..
             } => (
                 with_midpoints(&graded_breaks(-thickness_m, 0.0, scene.mesh.pan_axial, 1.0, true)),
-                Some(Material::Constant {
-                    density_kg_m3: *density_kg_m3,
-                    specific_heat_j_kgk: *specific_heat_j_kgk,
-                    conductivity_w_mk: *conductivity_w_mk,
-                }),
-                Some(*radius_m),
+                Some(radius_m),
             ),
-            PanConfig::Prescribed { .. } => (Vec::new(), None, None),
+            PanConfig::Prescribed { .. } => (Vec::new(), None),
         };
         let product_z = with_midpoints(&graded_breaks(
             0.0,
@@ -1263,32 +1254,14 @@ impl ColumnTwin {
     /// (J; the column's per unit area × πR²).
     pub fn energy_balance(&self) -> EnergyBalance {
         let (pan, product) = self.stored_enthalpy();
-        let b = self.ledger.balance(pan, product);
-        let a = self.model.footprint_m2();
-        EnergyBalance {
-            supplied_j: a * b.supplied_j,
-            stored_pan_j: a * b.stored_pan_j,
-            stored_product_j: a * b.stored_product_j,
-            lost_to_air_j: a * b.lost_to_air_j,
-            evaporation_j: a * b.evaporation_j,
-            drip_j: a * b.drip_j,
-            residual_j: a * b.residual_j,
-            residual_fraction: b.residual_fraction,
-        }
+        self.ledger.balance(pan, product).scaled(self.model.footprint_m2())
     }
 
     /// The water balance since switch-on, scaled to the whole product (kg).
     pub fn water_balance(&self) -> WaterBalance {
-        let b = self.ledger.water_balance(self.water_mass());
-        let a = self.model.footprint_m2();
-        WaterBalance {
-            initial_kg: a * b.initial_kg,
-            remaining_kg: a * b.remaining_kg,
-            evaporated_kg: a * b.evaporated_kg,
-            dripped_kg: a * b.dripped_kg,
-            residual_kg: a * b.residual_kg,
-            residual_fraction: b.residual_fraction,
-        }
+        self.ledger
+            .water_balance(self.water_mass())
+            .scaled(self.model.footprint_m2())
     }
 
     /// The fields along the axis now.

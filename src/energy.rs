@@ -157,6 +157,20 @@ pub struct WaterBalance {
     pub residual_fraction: f64,
 }
 
+impl WaterBalance {
+    /// Every mass times `factor` (a per-unit-area balance to a whole product's); the fraction stays.
+    pub fn scaled(self, factor: f64) -> WaterBalance {
+        WaterBalance {
+            initial_kg: factor * self.initial_kg,
+            remaining_kg: factor * self.remaining_kg,
+            evaporated_kg: factor * self.evaporated_kg,
+            dripped_kg: factor * self.dripped_kg,
+            residual_kg: factor * self.residual_kg,
+            residual_fraction: self.residual_fraction,
+        }
+    }
+}
+
 /// Supplied = stored + lost to air + evaporation + drip + residual (J).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct EnergyBalance {
@@ -169,4 +183,20 @@ pub struct EnergyBalance {
     pub residual_j: f64,
     /// residual / supplied (–).
     pub residual_fraction: f64,
+}
+
+impl EnergyBalance {
+    /// Every energy times `factor` (a per-unit-area balance to a whole product's); the fraction stays.
+    pub fn scaled(self, factor: f64) -> EnergyBalance {
+        EnergyBalance {
+            supplied_j: factor * self.supplied_j,
+            stored_pan_j: factor * self.stored_pan_j,
+            stored_product_j: factor * self.stored_product_j,
+            lost_to_air_j: factor * self.lost_to_air_j,
+            evaporation_j: factor * self.evaporation_j,
+            drip_j: factor * self.drip_j,
+            residual_j: factor * self.residual_j,
+            residual_fraction: self.residual_fraction,
+        }
+    }
 }

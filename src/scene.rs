@@ -214,6 +214,25 @@ pub enum PanConfig {
     },
 }
 
+impl PanConfig {
+    /// The simulated pan's material (Table 1 constants); `None` for a prescribed pan.
+    pub fn material(&self) -> Option<Material> {
+        match *self {
+            PanConfig::Simulated {
+                density_kg_m3,
+                specific_heat_j_kgk,
+                conductivity_w_mk,
+                ..
+            } => Some(Material::Constant {
+                density_kg_m3,
+                specific_heat_j_kgk,
+                conductivity_w_mk,
+            }),
+            PanConfig::Prescribed { .. } => None,
+        }
+    }
+}
+
 /// The induction hob with its frying-sensor control law (Eq. 29).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]

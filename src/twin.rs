@@ -457,27 +457,13 @@ impl Model {
                 "mesh.column with [mechanics]: a column (the 1D tier) has no shrinkage to solve".into(),
             ));
         }
-        let (pan_geometry, pan_material) = match &scene.pan {
+        let pan_geometry = match scene.pan {
             PanConfig::Simulated {
-                radius_m,
-                thickness_m,
-                density_kg_m3,
-                specific_heat_j_kgk,
-                conductivity_w_mk,
-                ..
-            } => (
-                Some(PanGeometry {
-                    radius_m: *radius_m,
-                    thickness_m: *thickness_m,
-                }),
-                Some(Material::Constant {
-                    density_kg_m3: *density_kg_m3,
-                    specific_heat_j_kgk: *specific_heat_j_kgk,
-                    conductivity_w_mk: *conductivity_w_mk,
-                }),
-            ),
-            PanConfig::Prescribed { .. } => (None, None),
+                radius_m, thickness_m, ..
+            } => Some(PanGeometry { radius_m, thickness_m }),
+            PanConfig::Prescribed { .. } => None,
         };
+        let pan_material = scene.pan.material();
         let geometry = Geometry {
             product_radius_m: scene.product.radius_m,
             product_height_m: scene.product.height_m,
