@@ -6,10 +6,12 @@
 //! as ∂H/∂t instead of ρc ∂T/∂t keeps the discrete energy balance exact when ρc depends on T.
 //! The convective term of Eq. 16 (water flux carrying heat) joins with the moisture field.
 
+use std::sync::LazyLock;
+
 use nalgebra::{SMatrix, SVector};
 
 pub use crate::element::ElementGeometry;
-use crate::element::{axisymmetric_measure, q9_point, DegenerateElement};
+use crate::element::{axisymmetric_measure, q9_point, q9_shape, DegenerateElement};
 use crate::material::{water_enthalpy, Material};
 use crate::quadrature::{tensor_points, GAUSS_3};
 
@@ -47,6 +49,82 @@ pub struct HeatKernel {
     /// residual only (the Jacobian is then left as it was). Its water columns are computed only
     /// with `exact_jacobian` (they are zero otherwise).
     pub jacobian: bool,
+    /// Compute the conduction vector; false when only the enthalpy moments are needed (a step's
+    /// last evaluation, at the converged iterate, with an integrator that never reads the flux).
+    /// The conduction vector is then zero and no Jacobian is formed.
+    pub conduction: bool,
+}
+
+/// The Gauss points of a Q9 element padded to a whole number of 4-wide vectors: the kernel's
+/// loops run over fixed-length arrays of points (or nodes) that the compiler vectorises.
+pub const LANES: usize = 12;
+
+/// Values at the 9 Gauss points (or for the 9 nodes), zero in the padding.
+type Lanes = [f64; LANES];
+
+/// The reference shape functions at the 3×3 Gauss points, the same for every Q9 element: by node
+/// (`[a][q]`, for values at the points) and by point (`[q][i]`, for the sums over test functions).
+struct ShapeTables {
+    by_node: [Lanes; 9],
+    by_point: [Lanes; 9],
+}
+
+static SHAPES: LazyLock<ShapeTables> = LazyLock::new(|| {
+    let mut tables = ShapeTables {
+        by_node: [[0.0; LANES]; 9],
+        by_point: [[0.0; LANES]; 9],
+    };
+    for (q, (xi, eta, _)) in tensor_points(GAUSS_3).enumerate() {
+        let shape = q9_shape(xi, eta);
+        for a in 0..9 {
+            tables.by_node[a][q] = shape[a];
+            tables.by_point[q][a] = shape[a];
+        }
+    }
+    tables
+});
+
+/// A Q9 element's physical gradients and axisymmetric measure at its Gauss points, laid out for
+/// the heat kernel ([`LANES`] wide, by node and by point). Built once per shape.
+#[derive(Debug, Clone)]
+pub struct HeatTables {
+    /// ∂N_a/∂r at point q, `[a][q]` (1/m).
+    grad_r_by_node: [Lanes; 9],
+    /// ∂N_a/∂z at point q, `[a][q]` (1/m).
+    grad_z_by_node: [Lanes; 9],
+    /// The same by point, `[q][a]`.
+    grad_r_by_point: [Lanes; 9],
+    grad_z_by_point: [Lanes; 9],
+    /// 2π r |J| w at each point (m³).
+    measure: Lanes,
+}
+
+impl HeatTables {
+    /// The tables of the element with node coordinates `coords` (r, z in m).
+    pub fn new(coords: &[[f64; 2]; 9]) -> Result<HeatTables, DegenerateElement> {
+        Ok(HeatTables::from_geometry(&ElementGeometry::new(coords)?))
+    }
+
+    pub fn from_geometry(geometry: &ElementGeometry) -> HeatTables {
+        let mut t = HeatTables {
+            grad_r_by_node: [[0.0; LANES]; 9],
+            grad_z_by_node: [[0.0; LANES]; 9],
+            grad_r_by_point: [[0.0; LANES]; 9],
+            grad_z_by_point: [[0.0; LANES]; 9],
+            measure: [0.0; LANES],
+        };
+        for (q, p) in geometry.points.iter().enumerate() {
+            for a in 0..9 {
+                let [gr, gz] = p.gradient[a];
+                t.grad_r_by_node[a][q] = gr;
+                t.grad_z_by_node[a][q] = gz;
+                t.grad_r_by_point[q][a] = gr;
+                t.grad_z_by_point[q][a] = gz;
+            }
+            t.measure[q] = geometry.measure[q];
+        }
+        t
+    }
 }
 
 /// Evaluates the element terms at nodal temperatures `temps` (K) and water concentrations `water`
@@ -69,11 +147,11 @@ pub fn element_heat(
     kernel: HeatKernel,
     out: &mut ElementHeat,
 ) -> Result<(), DegenerateElement> {
-    let storage = ElementGeometry::new(coords)?;
+    let storage = HeatTables::new(coords)?;
     let conduction = if conduction_coords != coords {
-        ElementGeometry::new(conduction_coords)?
+        HeatTables::new(conduction_coords)?
     } else {
-        storage
+        storage.clone()
     };
     element_heat_on(
         &storage,
@@ -89,12 +167,15 @@ pub fn element_heat(
     Ok(())
 }
 
-/// [`element_heat`] on precomputed geometries: `storage` of the reference element, `conduction`
-/// of the element where it is now.
+/// [`element_heat`] on precomputed tables: `storage` of the reference element, `conduction` of
+/// the element where it is now.
+///
+/// On a CPU with AVX2 the same code runs compiled for it (4-wide vectors instead of 2): the
+/// operations and their order are the same, so are the results, to the bit.
 #[allow(clippy::too_many_arguments)] // the kernel's inputs are all distinct physical quantities
 pub fn element_heat_on(
-    storage: &ElementGeometry,
-    conduction: &ElementGeometry,
+    storage: &HeatTables,
+    conduction: &HeatTables,
     temps: &[f64; 9],
     water: &[f64; 9],
     material: &Material,
@@ -103,68 +184,239 @@ pub fn element_heat_on(
     kernel: HeatKernel,
     out: &mut ElementHeat,
 ) {
-    out.enthalpy_moment.fill(0.0);
-    out.conduction.fill(0.0);
-    if kernel.jacobian {
-        out.jacobian.fill(0.0);
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2, checked just above.
+        unsafe {
+            element_heat_avx2(
+                storage,
+                conduction,
+                temps,
+                water,
+                material,
+                capacity_coefficient,
+                flux_coefficient,
+                kernel,
+                out,
+            )
+        };
+        return;
     }
+    element_heat_body(
+        storage,
+        conduction,
+        temps,
+        water,
+        material,
+        capacity_coefficient,
+        flux_coefficient,
+        kernel,
+        out,
+    );
+}
+
+/// [`element_heat_body`] compiled for AVX2.
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn element_heat_avx2(
+    storage: &HeatTables,
+    conduction: &HeatTables,
+    temps: &[f64; 9],
+    water: &[f64; 9],
+    material: &Material,
+    capacity_coefficient: f64,
+    flux_coefficient: f64,
+    kernel: HeatKernel,
+    out: &mut ElementHeat,
+) {
+    element_heat_body(
+        storage,
+        conduction,
+        temps,
+        water,
+        material,
+        capacity_coefficient,
+        flux_coefficient,
+        kernel,
+        out,
+    );
+}
+
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn element_heat_body(
+    storage: &HeatTables,
+    conduction: &HeatTables,
+    temps: &[f64; 9],
+    water: &[f64; 9],
+    material: &Material,
+    capacity_coefficient: f64,
+    flux_coefficient: f64,
+    kernel: HeatKernel,
+    out: &mut ElementHeat,
+) {
+    // Three specialisations, so that each computes only what it returns.
+    match (kernel.conduction, kernel.jacobian) {
+        (false, _) => heat_terms::<false, false>(
+            storage,
+            conduction,
+            temps,
+            water,
+            material,
+            capacity_coefficient,
+            flux_coefficient,
+            kernel,
+            out,
+        ),
+        (true, false) => heat_terms::<true, false>(
+            storage,
+            conduction,
+            temps,
+            water,
+            material,
+            capacity_coefficient,
+            flux_coefficient,
+            kernel,
+            out,
+        ),
+        (true, true) => heat_terms::<true, true>(
+            storage,
+            conduction,
+            temps,
+            water,
+            material,
+            capacity_coefficient,
+            flux_coefficient,
+            kernel,
+            out,
+        ),
+    }
+}
+
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn heat_terms<const CONDUCTION: bool, const JACOBIAN: bool>(
+    storage: &HeatTables,
+    conduction: &HeatTables,
+    temps: &[f64; 9],
+    water: &[f64; 9],
+    material: &Material,
+    capacity_coefficient: f64,
+    flux_coefficient: f64,
+    kernel: HeatKernel,
+    out: &mut ElementHeat,
+) {
+    let shapes = &*SHAPES;
+    // T, c_w and ∇T at the points.
+    let (mut t, mut cw, mut gr, mut gz) = ([0.0; LANES], [0.0; LANES], [0.0; LANES], [0.0; LANES]);
+    for a in 0..9 {
+        let (ta, wa, n) = (temps[a], water[a], &shapes.by_node[a]);
+        for q in 0..LANES {
+            t[q] += n[q] * ta;
+            cw[q] += n[q] * wa;
+        }
+        if CONDUCTION {
+            let (r, z) = (&conduction.grad_r_by_node[a], &conduction.grad_z_by_node[a]);
+            for q in 0..LANES {
+                gr[q] += r[q] * ta;
+                gz[q] += z[q] * ta;
+            }
+        }
+    }
+    // The properties at the points; without `water_enthalpy` the water model holds the water's
+    // enthalpy in its control volumes and the element keeps the dry solid's.
+    let mut enthalpy = [0.0; LANES];
+    let mut capacity = [0.0; LANES];
+    let mut conductivity = [0.0; LANES];
+    let mut slope = [0.0; LANES];
+    let mut water_slope = [0.0; LANES];
+    let with_water = kernel.water_enthalpy;
+    material.each_state(&t, &cw, |q, s| {
+        let (hw, cpw) = if with_water { (0.0, 0.0) } else { water_enthalpy(t[q]) };
+        enthalpy[q] = if with_water {
+            s.enthalpy_j_m3
+        } else {
+            s.enthalpy_j_m3 - cw[q] * hw
+        };
+        if CONDUCTION {
+            conductivity[q] = s.conductivity_w_mk;
+        }
+        if JACOBIAN {
+            capacity[q] = if with_water {
+                s.heat_capacity_j_m3k
+            } else {
+                s.heat_capacity_j_m3k - cw[q] * cpw
+            };
+            slope[q] = s.conductivity_slope_w_mk2;
+            water_slope[q] = s.conductivity_water_slope;
+        }
+    });
+    let mut moment = [0.0; LANES];
+    let mut flux = [0.0; LANES];
+    // The Jacobian by column (18: the T then the c_w columns), rows padded to LANES.
+    let mut columns = [[0.0; LANES]; 18];
     let exact = if kernel.exact_jacobian { 1.0 } else { 0.0 };
     // The water columns are non-zero only with the exact Jacobian (∂k/∂c_w).
-    let water_columns = kernel.jacobian && kernel.exact_jacobian;
+    let water_columns = JACOBIAN && kernel.exact_jacobian;
     for q in 0..9 {
-        let (p, dv) = (&storage.points[q], storage.measure[q]);
-        let (pc, dvc) = (&conduction.points[q], conduction.measure[q]);
-        let (mut t, mut cw, mut gr, mut gz) = (0.0, 0.0, 0.0, 0.0);
-        for a in 0..9 {
-            t += p.shape[a] * temps[a];
-            cw += p.shape[a] * water[a];
-            gr += pc.gradient[a][0] * temps[a];
-            gz += pc.gradient[a][1] * temps[a];
+        let (dv, dvc) = (storage.measure[q], conduction.measure[q]);
+        let n = &shapes.by_point[q];
+        let h_dv = enthalpy[q] * dv;
+        for i in 0..LANES {
+            moment[i] += h_dv * n[i];
         }
-        let s = material.state(t, cw);
-        let (enthalpy, capacity) = if kernel.water_enthalpy {
-            (s.enthalpy_j_m3, s.heat_capacity_j_m3k)
-        } else {
-            let (hw, cpw) = water_enthalpy(t);
-            (s.enthalpy_j_m3 - cw * hw, s.heat_capacity_j_m3k - cw * cpw)
-        };
-        let cap = capacity_coefficient * capacity * dv;
-        let k = flux_coefficient * s.conductivity_w_mk * dvc;
-        let dk_dt = exact * flux_coefficient * s.conductivity_slope_w_mk2 * dvc;
-        let dk_dc = exact * flux_coefficient * s.conductivity_water_slope * dvc;
-        // ∇T·∇N_i, and the gradients as contiguous arrays so that the loops below vectorise.
-        let grad_r: [f64; 9] = std::array::from_fn(|i| pc.gradient[i][0]);
-        let grad_z: [f64; 9] = std::array::from_fn(|i| pc.gradient[i][1]);
-        let grad_t_dot: [f64; 9] = std::array::from_fn(|i| gr * grad_r[i] + gz * grad_z[i]);
-        let (h_dv, k_dvc) = (enthalpy * dv, s.conductivity_w_mk * dvc);
-        for i in 0..9 {
-            out.enthalpy_moment[i] += h_dv * p.shape[i];
-            out.conduction[i] += k_dvc * grad_t_dot[i];
-        }
-        if !kernel.jacobian {
+        if !CONDUCTION {
             continue;
         }
-        // J_ij += cap N_i N_j + k ∇N_i·∇N_j + ∂k/∂T N_j ∇T·∇N_i: three rank-one updates,
-        // written column by column (nalgebra stores columns contiguously).
-        let storage_row: [f64; 9] = std::array::from_fn(|i| cap * p.shape[i] + dk_dt * grad_t_dot[i]);
-        let conduction_r: [f64; 9] = std::array::from_fn(|i| k * grad_r[i]);
-        let conduction_z: [f64; 9] = std::array::from_fn(|i| k * grad_z[i]);
-        let jacobian = out.jacobian.as_mut_slice();
+        // ∇T·∇N_i.
+        let (grad_r, grad_z) = (&conduction.grad_r_by_point[q], &conduction.grad_z_by_point[q]);
+        let (grq, gzq) = (gr[q], gz[q]);
+        let grad_t_dot: Lanes = std::array::from_fn(|i| grq * grad_r[i] + gzq * grad_z[i]);
+        let k_dvc = conductivity[q] * dvc;
+        for i in 0..LANES {
+            flux[i] += k_dvc * grad_t_dot[i];
+        }
+        if !JACOBIAN {
+            continue;
+        }
+        // J_ij += cap N_i N_j + k ∇N_i·∇N_j + ∂k/∂T N_j ∇T·∇N_i: three rank-one updates, column
+        // by column.
+        let cap = capacity_coefficient * capacity[q] * dv;
+        let k = flux_coefficient * conductivity[q] * dvc;
+        let dk_dt = exact * flux_coefficient * slope[q] * dvc;
+        let dk_dc = exact * flux_coefficient * water_slope[q] * dvc;
+        let storage_row: Lanes = std::array::from_fn(|i| cap * n[i] + dk_dt * grad_t_dot[i]);
+        let conduction_r: Lanes = std::array::from_fn(|i| k * grad_r[i]);
+        let conduction_z: Lanes = std::array::from_fn(|i| k * grad_z[i]);
         for j in 0..9 {
-            let (nj, grj, gzj) = (p.shape[j], grad_r[j], grad_z[j]);
-            let column = &mut jacobian[9 * j..9 * j + 9];
-            for i in 0..9 {
+            let (nj, grj, gzj) = (n[j], grad_r[j], grad_z[j]);
+            let column = &mut columns[j];
+            for i in 0..LANES {
                 column[i] += storage_row[i] * nj + conduction_r[i] * grj + conduction_z[i] * gzj;
             }
         }
         if water_columns {
             for j in 0..9 {
-                let nj = dk_dc * p.shape[j];
-                let column = &mut jacobian[9 * (9 + j)..9 * (9 + j) + 9];
-                for i in 0..9 {
+                let nj = dk_dc * n[j];
+                let column = &mut columns[9 + j];
+                for i in 0..LANES {
                     column[i] += nj * grad_t_dot[i];
                 }
             }
+        }
+    }
+    for i in 0..9 {
+        out.enthalpy_moment[i] = moment[i];
+        out.conduction[i] = flux[i];
+    }
+    if JACOBIAN {
+        let matrix = out.jacobian.as_mut_slice();
+        for (j, column) in columns.iter().enumerate() {
+            matrix[9 * j..9 * j + 9].copy_from_slice(&column[..9]);
         }
     }
 }
@@ -204,6 +456,7 @@ mod tests {
         exact_jacobian: true,
         water_enthalpy: true,
         jacobian: true,
+        conduction: true,
     };
 
     fn coords() -> [[f64; 2]; 9] {
@@ -278,6 +531,7 @@ mod tests {
             jacobian: true,
             exact_jacobian: true,
             water_enthalpy: false,
+            conduction: true,
         };
         let temps: [f64; 9] = std::array::from_fn(|a| 330.0 + 4.5 * a as f64);
         let water: [f64; 9] = std::array::from_fn(|a| 600.0 + 20.0 * a as f64);
@@ -304,6 +558,108 @@ mod tests {
                 assert!((fd[i] - base.jacobian[(i, j)]).abs() < 1e-5 * scale, "J[{i},{j}]");
             }
         }
+    }
+
+    #[test]
+    #[cfg(target_arch = "x86_64")]
+    fn the_avx2_kernel_gives_the_portable_kernels_results_to_the_bit() {
+        if !std::arch::is_x86_feature_detected!("avx2") {
+            eprintln!("no AVX2 on this CPU: only the portable kernel runs");
+            return;
+        }
+        let meat = Material::Meat {
+            dry_density_kg_m3: 270.0,
+            conductivity_g: 0.3,
+        };
+        let storage = HeatTables::new(&coords()).unwrap();
+        let conduction = HeatTables::new(&coords().map(|[r, z]| [0.97 * r, 0.9 * z + 1e-4])).unwrap();
+        let temps: [f64; 9] = std::array::from_fn(|a| 300.0 + 4.5 * a as f64 + 0.3 * (a * a) as f64);
+        let water: [f64; 9] = std::array::from_fn(|a| 600.0 + 20.0 * a as f64);
+        for material in [
+            meat,
+            Material::Gel {
+                dry_density_kg_m3: 17.0,
+            },
+        ] {
+            for (conduction_on, jacobian, water_enthalpy) in [
+                (true, true, true),
+                (true, true, false),
+                (true, false, true),
+                (false, false, false),
+            ] {
+                let kernel = HeatKernel {
+                    exact_jacobian: true,
+                    water_enthalpy,
+                    jacobian,
+                    conduction: conduction_on,
+                };
+                let (mut portable, mut wide) = (ElementHeat::default(), ElementHeat::default());
+                element_heat_body(
+                    &storage,
+                    &conduction,
+                    &temps,
+                    &water,
+                    &material,
+                    3.0,
+                    0.7,
+                    kernel,
+                    &mut portable,
+                );
+                // SAFETY: AVX2 was detected above.
+                unsafe {
+                    element_heat_avx2(
+                        &storage,
+                        &conduction,
+                        &temps,
+                        &water,
+                        &material,
+                        3.0,
+                        0.7,
+                        kernel,
+                        &mut wide,
+                    )
+                };
+                assert_eq!(portable.enthalpy_moment, wide.enthalpy_moment, "{kernel:?}");
+                assert_eq!(portable.conduction, wide.conduction, "{kernel:?}");
+                assert_eq!(portable.jacobian, wide.jacobian, "{kernel:?}");
+                assert!(portable.enthalpy_moment.iter().all(|v| *v != 0.0));
+            }
+        }
+    }
+
+    #[test]
+    fn moments_only_gives_the_full_kernels_moments_and_no_conduction() {
+        let material = Material::Meat {
+            dry_density_kg_m3: 270.0,
+            conductivity_g: 0.0,
+        };
+        let temps: [f64; 9] = std::array::from_fn(|a| 310.0 + 2.0 * a as f64);
+        let water = [700.0; 9];
+        let eval = |conduction: bool| {
+            let mut e = ElementHeat::default();
+            let kernel = HeatKernel {
+                conduction,
+                jacobian: false,
+                ..EXACT
+            };
+            element_heat(
+                &coords(),
+                &coords(),
+                &temps,
+                &water,
+                &material,
+                1.0,
+                1.0,
+                kernel,
+                &mut e,
+            )
+            .unwrap();
+            e
+        };
+        let (full, moments) = (eval(true), eval(false));
+        assert_eq!(full.enthalpy_moment, moments.enthalpy_moment);
+        assert!(full.conduction.amax() > 0.0);
+        assert_eq!(moments.conduction.amax(), 0.0);
     }
 
     #[test]

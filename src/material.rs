@@ -27,20 +27,20 @@ pub mod protein {
 }
 
 /// Value and derivative of a quadratic polynomial `c0 + c1 θ + c2 θ²`.
-#[inline]
+#[inline(always)]
 fn quadratic(c: &[f64; 3], theta: f64) -> (f64, f64) {
     (c[0] + theta * (c[1] + theta * c[2]), c[1] + 2.0 * c[2] * theta)
 }
 
 /// ∫₀^θ of a quadratic polynomial, and the integrand at θ.
-#[inline]
+#[inline(always)]
 fn quadratic_integral(c: &[f64; 3], theta: f64) -> (f64, f64) {
     let integral = theta * (c[0] + theta * (c[1] / 2.0 + theta * c[2] / 3.0));
     (integral, quadratic(c, theta).0)
 }
 
 /// Specific enthalpy of liquid water h_w(T) = ∫₀^θ C_p,w dθ (J/kg) and C_p,w (J/(kg K)).
-#[inline]
+#[inline(always)]
 pub fn water_enthalpy(t_k: f64) -> (f64, f64) {
     quadratic_integral(&water::SPECIFIC_HEAT_J_KGK, t_k - ZERO_CELSIUS_K)
 }
@@ -60,6 +60,85 @@ pub struct ThermalState {
     pub conductivity_slope_w_mk2: f64,
     /// ∂k_eff/∂c_w (W m² /(K kg)).
     pub conductivity_water_slope: f64,
+}
+
+/// Meat with the parallel model alone (Table 1's g = 0; Eqs. 18, 19, 21).
+#[inline(always)]
+fn meat_parallel_state(dry_density_kg_m3: f64, t_k: f64, c_w: f64) -> ThermalState {
+    let theta = t_k - ZERO_CELSIUS_K;
+    // Multiplications by 1/ρ_w: two divisions were a third of this function's time (it runs at
+    // every quadrature point of every assembly).
+    let per_rho_w = 1.0 / water::DENSITY_KG_M3;
+    let phi_w = c_w * per_rho_w;
+    let phi_s = 1.0 - phi_w;
+    let (hw, cw) = quadratic_integral(&water::SPECIFIC_HEAT_J_KGK, theta);
+    let (hs, cs) = quadratic_integral(&protein::SPECIFIC_HEAT_J_KGK, theta);
+    let (kp, dkp) = quadratic(&protein::CONDUCTIVITY_W_MK, theta);
+    let kw = water::CONDUCTIVITY_W_MK;
+    ThermalState {
+        enthalpy_j_m3: dry_density_kg_m3 * hs + c_w * hw,
+        heat_capacity_j_m3k: dry_density_kg_m3 * cs + c_w * cw,
+        enthalpy_per_water_j_kg: hw,
+        conductivity_w_mk: phi_s * kp + phi_w * kw,
+        conductivity_slope_w_mk2: phi_s * dkp,
+        conductivity_water_slope: (kw - kp) * per_rho_w,
+    }
+}
+
+/// Meat with Eq. 22's blend of the parallel (Eq. 19) and series bounds, g > 0.
+#[inline(always)]
+fn meat_state(dry_density_kg_m3: f64, conductivity_g: f64, t_k: f64, c_w: f64) -> ThermalState {
+    let theta = t_k - ZERO_CELSIUS_K;
+    let per_rho_w = 1.0 / water::DENSITY_KG_M3;
+    let phi_w = c_w * per_rho_w;
+    let phi_s = 1.0 - phi_w;
+    let (hw, cw) = quadratic_integral(&water::SPECIFIC_HEAT_J_KGK, theta);
+    let (hs, cs) = quadratic_integral(&protein::SPECIFIC_HEAT_J_KGK, theta);
+    let (kp, dkp) = quadratic(&protein::CONDUCTIVITY_W_MK, theta);
+    let kw = water::CONDUCTIVITY_W_MK;
+    let k_parallel = phi_s * kp + phi_w * kw;
+    let series_inv = phi_s / kp + phi_w / kw;
+    let k_series = 1.0 / series_inv;
+    let g = conductivity_g;
+    let dk_dt = g * k_series * k_series * phi_s * dkp / (kp * kp) + (1.0 - g) * phi_s * dkp;
+    // ∂/∂φ_w: parallel kw − kp; series −k²(1/kw − 1/kp).
+    let dk_dphi = g * (-k_series * k_series * (1.0 / kw - 1.0 / kp)) + (1.0 - g) * (kw - kp);
+    ThermalState {
+        enthalpy_j_m3: dry_density_kg_m3 * hs + c_w * hw,
+        heat_capacity_j_m3k: dry_density_kg_m3 * cs + c_w * cw,
+        enthalpy_per_water_j_kg: hw,
+        conductivity_w_mk: g * k_series + (1.0 - g) * k_parallel,
+        conductivity_slope_w_mk2: dk_dt,
+        conductivity_water_slope: dk_dphi * per_rho_w,
+    }
+}
+
+/// Gellan gel: water's properties (Eq. 23).
+#[inline(always)]
+fn gel_state(dry_density_kg_m3: f64, t_k: f64, c_w: f64) -> ThermalState {
+    let (hw, cw) = quadratic_integral(&water::SPECIFIC_HEAT_J_KGK, t_k - ZERO_CELSIUS_K);
+    ThermalState {
+        enthalpy_j_m3: (dry_density_kg_m3 + c_w) * hw,
+        heat_capacity_j_m3k: (dry_density_kg_m3 + c_w) * cw,
+        enthalpy_per_water_j_kg: hw,
+        conductivity_w_mk: water::CONDUCTIVITY_W_MK,
+        conductivity_slope_w_mk2: 0.0,
+        conductivity_water_slope: 0.0,
+    }
+}
+
+/// Constant properties.
+#[inline(always)]
+fn constant_state(density_kg_m3: f64, specific_heat_j_kgk: f64, conductivity_w_mk: f64, t_k: f64) -> ThermalState {
+    let rho_c = density_kg_m3 * specific_heat_j_kgk;
+    ThermalState {
+        enthalpy_j_m3: rho_c * (t_k - ZERO_CELSIUS_K),
+        heat_capacity_j_m3k: rho_c,
+        enthalpy_per_water_j_kg: 0.0,
+        conductivity_w_mk,
+        conductivity_slope_w_mk2: 0.0,
+        conductivity_water_slope: 0.0,
+    }
 }
 
 /// A thermal material law. Water enters as the concentration c_w = φ_w ρ̄_w (kg/m³, Eq. 13); the
@@ -93,59 +172,57 @@ pub enum Material {
 
 impl Material {
     /// Properties at temperature `t_k` (K) and water concentration `c_w` (kg/m³).
-    #[inline]
+    #[inline(always)]
     pub fn state(&self, t_k: f64, c_w: f64) -> ThermalState {
-        let theta = t_k - ZERO_CELSIUS_K;
         match *self {
             Material::Meat {
                 dry_density_kg_m3,
                 conductivity_g,
             } => {
-                let rho_w = water::DENSITY_KG_M3;
-                let phi_w = c_w / rho_w;
-                let phi_s = 1.0 - phi_w;
-                let (hw, cw) = quadratic_integral(&water::SPECIFIC_HEAT_J_KGK, theta);
-                let (hs, cs) = quadratic_integral(&protein::SPECIFIC_HEAT_J_KGK, theta);
-                let (kp, dkp) = quadratic(&protein::CONDUCTIVITY_W_MK, theta);
-                let kw = water::CONDUCTIVITY_W_MK;
-                // Eq. 22 over the two phases: parallel (Eq. 19) and series bounds.
-                let k_parallel = phi_s * kp + phi_w * kw;
                 if conductivity_g == 0.0 {
-                    // The parallel model alone (Table 1's g = 0): the series bound's divisions
-                    // were half this function's cost, for a term multiplied by zero.
-                    return ThermalState {
-                        enthalpy_j_m3: dry_density_kg_m3 * hs + c_w * hw,
-                        heat_capacity_j_m3k: dry_density_kg_m3 * cs + c_w * cw,
-                        enthalpy_per_water_j_kg: hw,
-                        conductivity_w_mk: k_parallel,
-                        conductivity_slope_w_mk2: phi_s * dkp,
-                        conductivity_water_slope: (kw - kp) / rho_w,
-                    };
+                    meat_parallel_state(dry_density_kg_m3, t_k, c_w)
+                } else {
+                    meat_state(dry_density_kg_m3, conductivity_g, t_k, c_w)
                 }
-                let series_inv = phi_s / kp + phi_w / kw;
-                let k_series = 1.0 / series_inv;
-                let g = conductivity_g;
-                let dk_dt = g * k_series * k_series * phi_s * dkp / (kp * kp) + (1.0 - g) * phi_s * dkp;
-                // ∂/∂φ_w: parallel kw − kp; series −k²(1/kw − 1/kp).
-                let dk_dphi = g * (-k_series * k_series * (1.0 / kw - 1.0 / kp)) + (1.0 - g) * (kw - kp);
-                ThermalState {
-                    enthalpy_j_m3: dry_density_kg_m3 * hs + c_w * hw,
-                    heat_capacity_j_m3k: dry_density_kg_m3 * cs + c_w * cw,
-                    enthalpy_per_water_j_kg: hw,
-                    conductivity_w_mk: g * k_series + (1.0 - g) * k_parallel,
-                    conductivity_slope_w_mk2: dk_dt,
-                    conductivity_water_slope: dk_dphi / rho_w,
+            }
+            Material::Gel { dry_density_kg_m3 } => gel_state(dry_density_kg_m3, t_k, c_w),
+            Material::Constant {
+                density_kg_m3,
+                specific_heat_j_kgk,
+                conductivity_w_mk,
+            } => constant_state(density_kg_m3, specific_heat_j_kgk, conductivity_w_mk, t_k),
+        }
+    }
+
+    /// [`Material::state`] at `N` points at once: the law is chosen once and its formulas run
+    /// over the points as a loop the compiler vectorises (the heat kernel's), each point's state
+    /// handed to `sink`, which keeps what it needs (the rest is never computed).
+    #[inline(always)]
+    pub fn each_state<const N: usize>(
+        &self,
+        t_k: &[f64; N],
+        c_w: &[f64; N],
+        mut sink: impl FnMut(usize, ThermalState),
+    ) {
+        match *self {
+            Material::Meat {
+                dry_density_kg_m3,
+                conductivity_g,
+            } => {
+                // The parallel model alone (Table 1's g = 0) skips the series bound's divisions.
+                if conductivity_g == 0.0 {
+                    for q in 0..N {
+                        sink(q, meat_parallel_state(dry_density_kg_m3, t_k[q], c_w[q]));
+                    }
+                } else {
+                    for q in 0..N {
+                        sink(q, meat_state(dry_density_kg_m3, conductivity_g, t_k[q], c_w[q]));
+                    }
                 }
             }
             Material::Gel { dry_density_kg_m3 } => {
-                let (hw, cw) = quadratic_integral(&water::SPECIFIC_HEAT_J_KGK, theta);
-                ThermalState {
-                    enthalpy_j_m3: (dry_density_kg_m3 + c_w) * hw,
-                    heat_capacity_j_m3k: (dry_density_kg_m3 + c_w) * cw,
-                    enthalpy_per_water_j_kg: hw,
-                    conductivity_w_mk: water::CONDUCTIVITY_W_MK,
-                    conductivity_slope_w_mk2: 0.0,
-                    conductivity_water_slope: 0.0,
+                for q in 0..N {
+                    sink(q, gel_state(dry_density_kg_m3, t_k[q], c_w[q]));
                 }
             }
             Material::Constant {
@@ -153,20 +230,16 @@ impl Material {
                 specific_heat_j_kgk,
                 conductivity_w_mk,
             } => {
-                let rho_c = density_kg_m3 * specific_heat_j_kgk;
-                ThermalState {
-                    enthalpy_j_m3: rho_c * theta,
-                    heat_capacity_j_m3k: rho_c,
-                    enthalpy_per_water_j_kg: 0.0,
-                    conductivity_w_mk,
-                    conductivity_slope_w_mk2: 0.0,
-                    conductivity_water_slope: 0.0,
+                for q in 0..N {
+                    sink(
+                        q,
+                        constant_state(density_kg_m3, specific_heat_j_kgk, conductivity_w_mk, t_k[q]),
+                    );
                 }
             }
         }
     }
 
-    /// Dry solid mass per product volume (kg/m³); zero for constant materials.
     pub fn dry_density_kg_m3(&self) -> f64 {
         match *self {
             Material::Meat { dry_density_kg_m3, .. } | Material::Gel { dry_density_kg_m3 } => dry_density_kg_m3,

@@ -17,7 +17,7 @@ use crate::convection::convection_face;
 use crate::element::{axisymmetric_measure, edge_point, q9_shape};
 use crate::energy::{EnergyBalance, EnergyLedger, HeatRates, WaterBalance};
 use crate::evaporation::{evaporation_face, EvaporationLaw};
-use crate::heat::{element_heat_on, element_volume_weights, ElementGeometry, ElementHeat, HeatKernel};
+use crate::heat::{element_heat_on, element_volume_weights, ElementHeat, HeatKernel, HeatTables};
 use crate::hob::FryingSensorControl;
 use crate::material::{water, water_enthalpy, Material, ZERO_CELSIUS_K};
 use crate::mechanics::{
@@ -240,7 +240,7 @@ pub struct Model {
     pattern: SparsityPattern,
     element_positions: Vec<[[usize; 9]; 9]>,
     /// Each element's reference geometry at its Gauss points (storage is integrated on it).
-    element_geometry: Vec<ElementGeometry>,
+    element_geometry: Vec<HeatTables>,
     face_positions: Vec<[[usize; 3]; 3]>,
     contact_positions: Vec<ContactPositions>,
     symbolic: SymbolicFactorization,
@@ -258,9 +258,10 @@ pub struct Model {
     /// Turning the product over: each product node's value after a flip, as weights on the
     /// product nodes (local indices) of the Q9 field at its mirror point (r, H − z). On a mesh
     /// symmetric about mid-height it is a permutation.
-    flip_weights: Vec<Remap>,
-    /// The same for the water's control volumes: overlap averages, conservative and positive.
-    flip_cell_weights: Vec<Remap>,
+    /// Then the same for the water's control volumes: overlap averages, conservative and
+    /// positive. Built at the first flip (most runs never turn the product; it was a third of
+    /// building the model).
+    flip_weights: std::sync::OnceLock<(Vec<Remap>, Vec<Remap>)>,
     /// (node, weight) with Σ weight = 1: the area-weighted mean of the top face.
     top_weights: Vec<(usize, f64)>,
     /// The same for the product's bottom face (the contact).
@@ -419,7 +420,8 @@ struct MoistureModel {
 fn zone_weights(mesh: &Mesh, r_min: f64, r_max: f64, z_lo: f64, z_hi: f64) -> (Vec<(usize, f64)>, f64) {
     let block = &mesh.product_block;
     let nr = block.r_breaks.len() - 1;
-    let mut weights = std::collections::BTreeMap::new();
+    let mut weights = vec![0.0; mesh.node_count()];
+    let mut touched = vec![false; mesh.node_count()];
     let mut volume = 0.0;
     for (j, zs) in block.z_breaks.windows(2).enumerate() {
         for (i, rs) in block.r_breaks.windows(2).enumerate() {
@@ -440,12 +442,18 @@ fn zone_weights(mesh: &Mesh, r_min: f64, r_max: f64, z_lo: f64, z_hi: f64) -> (V
                 let dv = axisymmetric_measure(p.r, p.det_jacobian, w * 0.25 * (xb - xa) * (eb - ea));
                 volume += dv;
                 for a in 0..9 {
-                    *weights.entry(mesh.elements[e][a]).or_insert(0.0) += p.shape[a] * dv;
+                    let node = mesh.elements[e][a];
+                    weights[node] += p.shape[a] * dv;
+                    touched[node] = true;
                 }
             }
         }
     }
-    (weights.into_iter().collect(), volume)
+    let pairs = (0..weights.len())
+        .filter(|&i| touched[i])
+        .map(|i| (i, weights[i]))
+        .collect();
+    (pairs, volume)
 }
 
 impl Model {
@@ -747,7 +755,6 @@ impl Model {
         let height = scene.product.height_m;
         let core_band = [-1e-3, 1e-3].map(|dz| probe(0.0, (scene.core_probe_height_m() + dz).clamp(0.0, height)));
         let z2mm = probe(0.0, scene.probes.near_contact_height_m);
-        let (flip_weights, flip_cell_weights) = flip_weights(&mesh);
         let top_weights = face_mean_weights(
             &mesh,
             n,
@@ -798,7 +805,7 @@ impl Model {
         };
         let element_geometry = (0..mesh.elements.len())
             .map(|e| {
-                ElementGeometry::new(&mesh.element_coords(e)).map_err(|d| TwinError::DegenerateElement {
+                HeatTables::new(&mesh.element_coords(e)).map_err(|d| TwinError::DegenerateElement {
                     element: e,
                     body: mesh.element_body[e],
                     det_jacobian: d.det_jacobian,
@@ -838,8 +845,7 @@ impl Model {
             core,
             core_band,
             z2mm,
-            flip_weights,
-            flip_cell_weights,
+            flip_weights: std::sync::OnceLock::new(),
             top_weights,
             bottom_weights,
             pattern,
@@ -1007,7 +1013,8 @@ pub struct TwinState {
     /// M(u^n) and M(u^{n−1}): enthalpy moments, then water moments.
     moment: Vec<f64>,
     previous_moment: Vec<f64>,
-    /// F(T^n), for Crank–Nicolson.
+    /// F(T^n), for Crank–Nicolson. With an integrator that never reads it (backward Euler,
+    /// BDF2) it lacks the interior conduction: see `Workspace::moments_only`.
     flux: Vec<f64>,
     last_step_s: f64,
     next_step_s: f64,
@@ -1060,11 +1067,15 @@ struct Workspace {
     /// step of the same kind while its iteration contracts (a chord iteration across steps).
     factored_for: Option<(f64, f64, f64)>,
     /// The geometry of the elements where they are now, for `state.shape_version`.
-    current_geometry: Vec<ElementGeometry>,
+    current_geometry: Vec<HeatTables>,
     current_geometry_version: Option<u64>,
     /// The next assembly must fill `values` (the Newton matrix); false when the iteration goes on
     /// with the factorisation it has, and only the residual is needed.
     need_jacobian: bool,
+    /// The next assembly is a step's last, at its converged iterate: the element kernels compute
+    /// the enthalpy moments but not the conduction, whose only later use is Crank–Nicolson's
+    /// history (the energy ledger's rates come from the faces, which are still evaluated).
+    moments_only: bool,
     split: Option<SplitWork>,
     solid: Option<SolidWork>,
     /// The mechanics update's inputs (temperature and growth by product node) and the equilibrium
@@ -1094,6 +1105,7 @@ impl Workspace {
             solver: SparseSolver::new(model.symbolic.clone()),
             factored_for: None,
             need_jacobian: true,
+            moments_only: false,
             current_geometry: Vec::new(),
             current_geometry_version: None,
             solid: model.solid.as_ref().map(|sp| sp.model.work()),
@@ -1283,8 +1295,9 @@ impl Twin {
                 .map(|w| w.iter().map(|&(k, a)| a * values[k]).sum())
                 .collect()
         };
-        let mirror = |values: &[f64]| apply(&model.flip_weights, values);
-        let mirror_cells = |values: &[f64]| apply(&model.flip_cell_weights, values);
+        let (flip_nodes, flip_cells) = model.flip_weights.get_or_init(|| flip_weights(&model.mesh));
+        let mirror = |values: &[f64]| apply(flip_nodes, values);
+        let mirror_cells = |values: &[f64]| apply(flip_cells, values);
         let s = &mut self.state;
         let t = mirror(&s.unknowns[first..first + count]);
         s.unknowns[first..first + count].copy_from_slice(&t);
@@ -1642,12 +1655,19 @@ impl Twin {
             let stale_contracting = stale
                 && last_update <= JACOBIAN_REUSE_CONTRACTION * previous_update
                 && iterations < MAX_STALE_ITERATIONS;
-            self.work.need_jacobian = model.splitting.is_some() || !(factored && (contracting || stale_contracting));
-            let rates = match assemble(model, s, &temps, weights, h, inputs, &mut self.work) {
+            // The step's last assembly, at the converged iterate, gives its moments and rates: no
+            // Jacobian, and no conduction unless Crank–Nicolson's history needs it.
+            let converged = iterations > 0 && last_update <= tolerance_k;
+            self.work.need_jacobian =
+                !converged && (model.splitting.is_some() || !(factored && (contracting || stale_contracting)));
+            self.work.moments_only = converged && time.integrator != Integrator::CrankNicolson;
+            let assembled = assemble(model, s, &temps, weights, h, inputs, &mut self.work);
+            self.work.moments_only = false;
+            let rates = match assembled {
                 Ok(r) => r,
                 Err(e) => break Err(e),
             };
-            if iterations > 0 && last_update <= tolerance_k {
+            if converged {
                 break Ok(rates);
             }
             if iterations >= time.max_newton_iterations || !last_update.is_finite() && iterations > 0 {
@@ -2215,9 +2235,9 @@ fn assemble(
         work.current_geometry.clear();
         for (e, el) in mesh.elements.iter().enumerate() {
             work.current_geometry.push(if mesh.element_body[e] == Body::Product {
-                ElementGeometry::new(&current_coords(el)).map_err(|d| degenerate(e, d))?
+                HeatTables::new(&current_coords(el)).map_err(|d| degenerate(e, d))?
             } else {
-                model.element_geometry[e]
+                model.element_geometry[e].clone()
             });
         }
         work.current_geometry_version = Some(state.shape_version);
@@ -2225,13 +2245,19 @@ fn assemble(
     for (e, el) in mesh.elements.iter().enumerate() {
         let storage = &model.element_geometry[e];
         let conduction = if deformed { &work.current_geometry[e] } else { storage };
-        let t_e = el.map(|n| temps[n]);
-        let w_e = el.map(|n| model.water_at(temps, n));
+        // Gathered by index loops: `array::map` here was an out-of-line call whose result was
+        // reloaded wider than it was stored (a store-forwarding stall per element).
+        let (mut t_e, mut w_e) = ([0.0; 9], [0.0; 9]);
+        for a in 0..9 {
+            t_e[a] = temps[el[a]];
+            w_e[a] = model.water_at(temps, el[a]);
+        }
         if let Some(positions) = model.moisture.as_ref().and_then(|m| m.element_positions[e].as_ref()) {
             let kernel = HeatKernel {
                 exact_jacobian: true,
                 water_enthalpy: false,
                 jacobian: work.need_jacobian,
+                conduction: !work.moments_only,
             };
             element_heat_on(
                 storage,
@@ -2268,6 +2294,7 @@ fn assemble(
                 exact_jacobian: exact,
                 water_enthalpy: true,
                 jacobian: work.need_jacobian,
+                conduction: !work.moments_only,
             },
             &mut work.element,
         );

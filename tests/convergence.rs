@@ -70,6 +70,7 @@ fn manufactured_l2_error(n: usize) -> f64 {
         exact_jacobian: true,
         water_enthalpy: true,
         jacobian: true,
+        conduction: true,
     };
     for (e, el) in mesh.elements.iter().enumerate() {
         let coords = mesh.element_coords(e);
