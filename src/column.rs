@@ -1073,7 +1073,9 @@ impl ColumnTwin {
             let stale_contracting = stale
                 && last_update <= JACOBIAN_REUSE_CONTRACTION * previous_update
                 && iterations < MAX_STALE_ITERATIONS;
-            let need_jacobian = !(factored && (contracting || stale_contracting));
+            // As `Twin`'s: without water the step's own factorisation serves its second iteration.
+            let chord = self.model.scene.moisture.is_none() && factored && !stale && iterations == 1;
+            let need_jacobian = !(factored && (contracting || stale_contracting || chord));
             // The step's last assembly, at the converged iterate, gives its moments and rates and
             // needs no Jacobian.
             let converged = iterations > 0 && last_update <= tolerance_k;

@@ -1652,6 +1652,12 @@ impl Twin {
             let contracting = last_update <= JACOBIAN_REUSE_CONTRACTION * previous_update
                 && last_update <= 100.0 * tolerance_k
                 && iterations < 4;
+            // Without water the step's own factorisation also serves its second iteration (a
+            // chord step): conduction and capacity vary slowly with T, so the Jacobian at the
+            // predictor is as good as at the first iterate, and the contraction test above catches
+            // the exception. With water (vapour pressure, sorption) it made the F5 scenes retry
+            // steps and run slower (docs/performance.md).
+            let chord = model.moisture.is_none() && factored && !stale && iterations == 1;
             let stale_contracting = stale
                 && last_update <= JACOBIAN_REUSE_CONTRACTION * previous_update
                 && iterations < MAX_STALE_ITERATIONS;
@@ -1659,7 +1665,7 @@ impl Twin {
             // Jacobian, and no conduction unless Crank–Nicolson's history needs it.
             let converged = iterations > 0 && last_update <= tolerance_k;
             self.work.need_jacobian =
-                !converged && (model.splitting.is_some() || !(factored && (contracting || stale_contracting)));
+                !converged && (model.splitting.is_some() || !(factored && (contracting || stale_contracting || chord)));
             self.work.moments_only = converged && time.integrator != Integrator::CrankNicolson;
             let assembled = assemble(model, s, &temps, weights, h, inputs, &mut self.work);
             self.work.moments_only = false;

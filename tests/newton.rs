@@ -1,0 +1,44 @@
+//! The Newton iteration's factorisation reuse.
+
+mod common;
+
+use hobtwin::twin::{Inputs, Twin};
+
+/// Goal: without water a step's own factorisation serves its next iteration too (a chord step), so
+/// while the steps grow (a new step length, hence a new matrix, every step) a heat-only twin
+/// factorises once per step, not once per iteration; and it still converges to the tolerance.
+#[test]
+fn a_heat_only_step_factorises_once_while_its_steps_grow() {
+    let mut scene = common::shipped("bench/b1-f2.toml");
+    scene.time.newton_tolerance_k = 1e-4;
+    let mut twin = Twin::new(scene.clone()).unwrap();
+    twin.preheat_and_place().unwrap();
+    // 0.01 s growing by 1.3: 19 steps of different lengths in the first 5 s.
+    twin.step(5.0, &Inputs::default()).unwrap();
+    let stats = twin.state().stats;
+    println!(
+        "first 5 s: {} steps, {} Newton iterations, {} factorisations",
+        stats.steps, stats.newton_iterations, stats.factorizations
+    );
+    assert!(stats.steps >= 15, "the steps grew from 0.01 s: {}", stats.steps);
+    assert!(stats.newton_iterations >= 2 * stats.steps, "{stats:?}");
+    assert!(
+        stats.factorizations <= stats.steps,
+        "a factorisation per step at most: {stats:?}"
+    );
+
+    // The same cook converged 100× tighter agrees within the looser tolerance's reach.
+    let mut tight = scene;
+    tight.time.newton_tolerance_k = 1e-6;
+    let mut reference = Twin::new(tight).unwrap();
+    reference.preheat_and_place().unwrap();
+    reference.step(5.0, &Inputs::default()).unwrap();
+    let (a, b) = (twin.outputs(), reference.outputs());
+    for (what, x, y) in [
+        ("core", a.core_c, b.core_c),
+        ("z2mm", a.z2mm_c, b.z2mm_c),
+        ("top", a.top_c, b.top_c),
+    ] {
+        assert!((x - y).abs() < 1e-3, "{what}: {x} against {y}");
+    }
+}
