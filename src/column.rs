@@ -1064,7 +1064,7 @@ impl ColumnTwin {
         // Modified Newton as `Twin`'s: an earlier step's factorisation (same h and weights) is
         // tried first and kept while the updates contract fast; near convergence the step's own.
         let key = (h, weights.a0, weights.theta);
-        let mut stale = self.factored_for == Some(key);
+        let mut stale = crate::twin::serves_step(self.factored_for, key);
         let mut factored = stale;
         let rates = loop {
             let contracting = last_update <= JACOBIAN_REUSE_CONTRACTION * previous_update
@@ -1301,6 +1301,7 @@ impl ColumnTwin {
 pub fn simulate(scene: &Scene) -> Result<Simulation, TwinError> {
     let start = Instant::now();
     let model = ColumnModel::new(scene)?;
+    let model_build_s = start.elapsed().as_secs_f64();
     let unknowns = model.unknowns();
     let mut twin = ColumnTwin::new(model);
     twin.preheat_and_place()?;
@@ -1324,6 +1325,7 @@ pub fn simulate(scene: &Scene) -> Result<Simulation, TwinError> {
     Ok(Simulation {
         rows,
         wall_time_s: start.elapsed().as_secs_f64(),
+        model_build_s,
         steps: stats.steps,
         unknowns,
         newton_iterations: stats.newton_iterations,

@@ -205,6 +205,9 @@ pub struct Simulation {
     pub rows: Vec<Row>,
     /// Wall time of the whole run, model build included (s).
     pub wall_time_s: f64,
+    /// The part of `wall_time_s` that built the model (mesh, sparsity, symbolic factorisation,
+    /// element tables) before the first step (s).
+    pub model_build_s: f64,
     pub steps: usize,
     pub unknowns: usize,
     pub newton_iterations: usize,
@@ -246,6 +249,7 @@ pub fn simulate_with_forecasts(
 ) -> Result<Simulation, TwinError> {
     let start = Instant::now();
     let mut twin = Twin::new(scene.clone())?;
+    let model_build_s = start.elapsed().as_secs_f64();
     twin.preheat_and_place()?;
     let preheat_s = twin.state().clock_s;
     let interval = scene.output_interval_s;
@@ -283,6 +287,7 @@ pub fn simulate_with_forecasts(
     Ok(Simulation {
         rows,
         wall_time_s: start.elapsed().as_secs_f64(),
+        model_build_s,
         steps: stats.steps,
         unknowns: twin.model().unknowns(),
         newton_iterations: stats.newton_iterations,
@@ -427,7 +432,10 @@ fn format_number(v: f64) -> String {
 #[derive(Debug, Serialize)]
 pub struct Summary<'a> {
     pub last_row: std::collections::BTreeMap<&'static str, Option<f64>>,
+    /// Wall time of the run, model build included (s).
     pub wall_time_s: f64,
+    /// Of which building the model (s).
+    pub model_build_s: f64,
     pub steps: usize,
     pub unknowns: usize,
     pub newton_iterations: usize,
@@ -452,6 +460,7 @@ impl<'a> Summary<'a> {
         Summary {
             last_row,
             wall_time_s: sim.wall_time_s,
+            model_build_s: sim.model_build_s,
             steps: sim.steps,
             unknowns: sim.unknowns,
             newton_iterations: sim.newton_iterations,

@@ -157,6 +157,19 @@ pub struct SolverStats {
     pub mechanics_factorizations: usize,
 }
 
+/// Whether a factorisation made for a step of (length, a₀, θ) `made` serves a step of `wanted`:
+/// the same weights and length to rounding. Equal pieces of a call differ in their last bits (5 s
+/// in three steps), and an exact comparison refactorised every such step (b1-f2 at 5/3 s steps:
+/// 2.4× the time of 2.5 s steps).
+pub(crate) fn serves_step(made: Option<(f64, f64, f64)>, wanted: (f64, f64, f64)) -> bool {
+    const ROUNDING: f64 = 1e-9;
+    made.is_some_and(|(h, a0, theta)| {
+        theta == wanted.2
+            && (h - wanted.0).abs() <= ROUNDING * wanted.0.abs()
+            && (a0 - wanted.1).abs() <= ROUNDING * wanted.1.abs()
+    })
+}
+
 /// A factorisation is reused while each Newton update is at most this fraction of the previous.
 const JACOBIAN_REUSE_CONTRACTION: f64 = 0.2;
 
@@ -1638,7 +1651,7 @@ impl Twin {
         let mut previous_update = f64::INFINITY;
         // A factorisation left by an earlier step with the same h and weights is tried first.
         let key = (h, weights.a0, weights.theta);
-        let mut stale = self.work.factored_for == Some(key);
+        let mut stale = serves_step(self.work.factored_for, key);
         let mut factored = stale;
         let mut worst = 0;
         let mut iterations = 0;

@@ -8,9 +8,30 @@ use hobtwin::scene::Integrator;
 use hobtwin::simulate::simulate;
 use hobtwin::twin::{Inputs, Twin};
 
+/// What the Newton tolerance leaves of a closed system's energy (J): its heat capacity (the pan's,
+/// and the product's taken with water's c_p, an upper bound) times the tolerance, i.e. every node
+/// off by one tolerance. A step converged on a factorisation kept from an earlier step contracts
+/// linearly and ends with a residual of this order; a fresh one ends near round-off.
+fn newton_tolerance_energy_j(scene: &hobtwin::scene::Scene) -> f64 {
+    let pan_j_k = match scene.pan {
+        hobtwin::scene::PanConfig::Simulated {
+            radius_m,
+            thickness_m,
+            density_kg_m3,
+            specific_heat_j_kgk,
+            ..
+        } => std::f64::consts::PI * radius_m * radius_m * thickness_m * density_kg_m3 * specific_heat_j_kgk,
+        hobtwin::scene::PanConfig::Prescribed { .. } => 0.0,
+    };
+    let p = &scene.product;
+    let product_j_k = std::f64::consts::PI * p.radius_m * p.radius_m * p.height_m * 1330.0 * 4200.0;
+    (pan_j_k + product_j_k) * scene.time.newton_tolerance_k
+}
+
 /// Goal: a closed system conserves energy. Pan at 140 °C and product at 23.4 °C, every face
-/// insulated (h = 0), hob off (W_max = 0): the total enthalpy is constant to round-off while the
-/// bodies equilibrate, and the ledger's residual is zero.
+/// insulated (h = 0), hob off (W_max = 0): the total enthalpy is constant, to what the Newton
+/// tolerance leaves (about 10⁻³ J of 30 kJ moved here), while the bodies equilibrate, and the
+/// ledger's residual is zero.
 #[test]
 fn insulated_pan_and_product_conserve_energy() {
     for integrator in ["backward-euler", "bdf2", "crank-nicolson"] {
@@ -30,6 +51,7 @@ fn insulated_pan_and_product_conserve_energy() {
             "bdf2" => Integrator::Bdf2,
             _ => Integrator::CrankNicolson,
         };
+        let allowed_j = newton_tolerance_energy_j(&scene);
         let mut twin = Twin::new(scene).unwrap();
         let e0 = twin.energy_balance();
         twin.place_product().unwrap();
@@ -39,11 +61,11 @@ fn insulated_pan_and_product_conserve_energy() {
         assert_eq!(e0.supplied_j, 0.0);
         assert!(b.supplied_j == 0.0 && b.lost_to_air_j == 0.0);
         assert!(
-            stored.abs() < 1e-9 * b.stored_product_j.abs(),
-            "{integrator}: total enthalpy drifted by {stored} J"
+            stored.abs() < allowed_j,
+            "{integrator}: total enthalpy drifted by {stored} J (allowed {allowed_j} J)"
         );
         println!(
-            "{integrator}: product gained {:.0} J, pan lost {:.0} J",
+            "{integrator}: product gained {:.0} J, pan lost {:.0} J, drift {stored:.1e} J (allowed {allowed_j:.1e} J)",
             b.stored_product_j, -b.stored_pan_j
         );
         assert!(b.stored_product_j > 10e3, "heat must flow from pan to product");
@@ -145,12 +167,14 @@ fn forked_twin_continues_identically() {
 }
 
 /// Goal: a twin started from a given, non-uniform temperature field (e.g. a measured one) keeps
-/// its energy bookkeeping: in a closed system the enthalpy stays constant as the field evens out.
+/// its energy bookkeeping: in a closed system the enthalpy stays constant (to what the Newton
+/// tolerance leaves) as the field evens out.
 #[test]
 fn a_set_temperature_field_evens_out_conserving_energy() {
     let mut scene = common::shipped("bench/b2-f2.toml");
     scene.air.h_w_m2k = 0.0;
     scene.hob.as_mut().unwrap().max_power_w = 0.0;
+    let allowed_j = newton_tolerance_energy_j(&scene);
     let mut twin = Twin::new(scene).unwrap();
     twin.place_product().unwrap();
     let nodes = twin.model().mesh.nodes.clone();
@@ -177,7 +201,8 @@ fn a_set_temperature_field_evens_out_conserving_energy() {
     let before = spread(&twin);
     twin.step(1200.0, &Inputs::default()).unwrap();
     let b = twin.energy_balance();
-    assert!((b.stored_pan_j + b.stored_product_j).abs() < 1e-9 * b.stored_product_j.abs().max(1.0));
+    let drift = b.stored_pan_j + b.stored_product_j;
+    assert!(drift.abs() < allowed_j, "drifted by {drift} J (allowed {allowed_j} J)");
     assert!(spread(&twin) < 0.5 * before, "the field must even out");
 }
 

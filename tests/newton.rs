@@ -42,3 +42,25 @@ fn a_heat_only_step_factorises_once_while_its_steps_grow() {
         assert!((x - y).abs() < 1e-3, "{what}: {x} against {y}");
     }
 }
+
+/// Goal: steps that divide a call evenly but not exactly in binary (5 s in three steps of 5/3 s)
+/// reuse one factorisation, as steps of 2.5 s do; an exact comparison of the step lengths
+/// refactorised nearly every step (325 factorisations in 413 steps).
+#[test]
+fn equal_pieces_of_a_call_share_one_factorisation() {
+    let mut scene = common::shipped("bench/b1-f2.toml");
+    scene.time.newton_tolerance_k = 1e-4;
+    scene.time.max_step_s = 5.0 / 3.0;
+    let mut twin = Twin::new(scene).unwrap();
+    twin.preheat_and_place().unwrap();
+    for _ in 0..132 {
+        twin.step(5.0, &Inputs::default()).unwrap();
+    }
+    let stats = twin.state().stats;
+    println!(
+        "660 s in steps up to 5/3 s: {} steps, {} iterations, {} factorisations",
+        stats.steps, stats.newton_iterations, stats.factorizations
+    );
+    assert!(stats.steps > 400, "{stats:?}");
+    assert!(stats.factorizations < stats.steps / 10, "{stats:?}");
+}
