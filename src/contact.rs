@@ -1,7 +1,7 @@
 //! Pan–product contact through the conductance H_c (Eq. 24): two temperature fields joined by
 //! q = H_c (T_pan − T_surf), leaving the pan and entering the product.
 
-use crate::boundary::FaceTerms;
+use crate::boundary::{FaceGeometry, FaceTerms};
 use crate::element::{axisymmetric_measure, edge_point};
 use crate::quadrature::GAUSS_3;
 
@@ -42,7 +42,12 @@ pub fn contact_face(coords: &[[f64; 2]; 3], pan: &[f64; 3], product: &[f64; 3], 
 /// Contact with a prescribed pan temperature `pan_k` (K): the product face as a Robin face.
 /// `total_w` is the heat into the product (W).
 pub fn prescribed_contact_face(coords: &[[f64; 2]; 3], product: &[f64; 3], hc_w_m2k: f64, pan_k: f64) -> FaceTerms<3> {
-    let mut out = crate::convection::convection_face(coords, product, hc_w_m2k, pan_k);
+    prescribed_contact_on(&FaceGeometry::new(coords), product, hc_w_m2k, pan_k)
+}
+
+/// [`prescribed_contact_face`] on a precomputed geometry.
+pub fn prescribed_contact_on(geometry: &FaceGeometry, product: &[f64; 3], hc_w_m2k: f64, pan_k: f64) -> FaceTerms<3> {
+    let mut out = crate::convection::convection_on(geometry, product, hc_w_m2k, pan_k);
     out.total_w = -out.total_w;
     out
 }

@@ -1,11 +1,15 @@
 //! Convection to the surrounding air on exposed faces, q = h (T − T_amb) outward (Eq. 27).
 
-use crate::boundary::surface_flux_face;
-use crate::boundary::FaceTerms;
+use crate::boundary::{surface_flux_face, surface_flux_on, FaceGeometry, FaceTerms};
 
 /// Convective loss through a 3-node face with nodal temperatures `temps` (K).
 pub fn convection_face(coords: &[[f64; 2]; 3], temps: &[f64; 3], h_w_m2k: f64, ambient_k: f64) -> FaceTerms<3> {
     surface_flux_face(coords, temps, |t| (h_w_m2k * (t - ambient_k), h_w_m2k))
+}
+
+/// [`convection_face`] on a precomputed geometry.
+pub fn convection_on(geometry: &FaceGeometry, temps: &[f64; 3], h_w_m2k: f64, ambient_k: f64) -> FaceTerms<3> {
+    surface_flux_on(geometry, temps, |t| (h_w_m2k * (t - ambient_k), h_w_m2k))
 }
 
 #[cfg(test)]

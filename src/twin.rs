@@ -12,8 +12,9 @@ use std::sync::Arc;
 use serde::Serialize;
 
 use crate::assembly::{scatter_matrix, scatter_vector, SparsityPattern};
-use crate::contact::{contact_face, prescribed_contact_face};
-use crate::convection::convection_face;
+use crate::boundary::FaceGeometry;
+use crate::contact::{contact_face, prescribed_contact_on};
+use crate::convection::{convection_face, convection_on};
 use crate::element::{axisymmetric_measure, edge_point, q9_shape};
 use crate::energy::{EnergyBalance, EnergyLedger, HeatRates, WaterBalance};
 use crate::evaporation::{evaporation_face, EvaporationLaw};
@@ -254,6 +255,9 @@ pub struct Model {
     element_positions: Vec<[[usize; 9]; 9]>,
     /// Each element's reference geometry at its Gauss points (storage is integrated on it).
     element_geometry: Vec<HeatTables>,
+    /// Each face's (`mesh.faces`) and each contact's product face's reference geometry.
+    face_geometry: Vec<FaceGeometry>,
+    contact_geometry: Vec<FaceGeometry>,
     face_positions: Vec<[[usize; 3]; 3]>,
     contact_positions: Vec<ContactPositions>,
     symbolic: SymbolicFactorization,
@@ -825,8 +829,20 @@ impl Model {
                 })
             })
             .collect::<Result<Vec<_>, _>>()?;
+        let face_geometry = mesh
+            .faces
+            .iter()
+            .map(|f| FaceGeometry::new(&mesh.edge_coords(&f.nodes)))
+            .collect();
+        let contact_geometry = mesh
+            .contact
+            .iter()
+            .map(|c| FaceGeometry::new(&mesh.edge_coords(&c.product)))
+            .collect();
         Ok(Model {
             element_geometry,
+            face_geometry,
+            contact_geometry,
             solid,
             splitting,
             product_initial_mass_kg: product_volume_m3 * product_material.density_kg_m3(initial_water_kg_m3),
@@ -2347,11 +2363,19 @@ fn assemble(
         } else {
             mesh.edge_coords(&face.nodes)
         };
-        let terms = convection_face(&coords, &t_f, h_face, model.ambient_k);
+        // The face's geometry at its Gauss points: the model's, unless the product has moved.
+        let geometry = if product_face && deformed {
+            FaceGeometry::new(&coords)
+        } else {
+            model.face_geometry[f]
+        };
+        let terms = convection_on(&geometry, &t_f, h_face, model.ambient_k);
         scatter_vector(&mut work.flux, &face.nodes, &terms.residual);
-        scatter_matrix(&mut work.values, &model.face_positions[f], |i, j| {
-            theta * terms.jacobian[i][j]
-        });
+        if work.need_jacobian {
+            scatter_matrix(&mut work.values, &model.face_positions[f], |i, j| {
+                theta * terms.jacobian[i][j]
+            });
+        }
         if product_face {
             rates.product_air_loss_w += terms.total_w;
         } else {
@@ -2432,9 +2456,16 @@ fn assemble(
             ContactPositions::Prescribed { nodes, positions } => {
                 if let (true, Some(pan_k)) = (on_pan, pan_k) {
                     let t_prod = nodes.map(|n| temps[n]);
-                    let terms = prescribed_contact_face(&coords, &t_prod, hc_w_m2k, pan_k);
+                    let geometry = if deformed {
+                        FaceGeometry::new(&coords)
+                    } else {
+                        model.contact_geometry[c]
+                    };
+                    let terms = prescribed_contact_on(&geometry, &t_prod, hc_w_m2k, pan_k);
                     scatter_vector(&mut work.flux, nodes, &terms.residual);
-                    scatter_matrix(&mut work.values, positions, |i, j| theta * terms.jacobian[i][j]);
+                    if work.need_jacobian {
+                        scatter_matrix(&mut work.values, positions, |i, j| theta * terms.jacobian[i][j]);
+                    }
                     rates.prescribed_contact_w += terms.total_w;
                     rates.contact_w += terms.total_w;
                 } else if placed {
