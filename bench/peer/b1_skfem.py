@@ -233,22 +233,50 @@ class B1:
         return (t_s, core, near, float(self.top_weights @ temps))
 
 
+# hobtwin's largest ratio of consecutive steps (src/twin.rs, MAX_STEP_RATIO).
+MAX_STEP_RATIO = 2.0
+
+
+def _one_piece_fewer_to_grow(remaining, pieces, last, wanted, max_step):
+    """hobtwin's `one_piece_fewer_to_grow` (src/twin.rs): a step that rounding would hold at the
+    last one's length grows by taking one piece fewer, within the largest step and ratio."""
+    if pieces > 1 and remaining / pieces <= last * (1 + 1e-12) and wanted > last * (1 + 1e-12):
+        longer = remaining / (pieces - 1)
+        if longer <= max_step * (1 + 1e-9) and longer <= MAX_STEP_RATIO * last * (1 + 1e-9):
+            return pieces - 1
+    return pieces
+
+
 def step_sizes(duration, interval, dt, first_dt=None, growth=None):
-    """The step sequence: fixed steps that land on every output time, or (with `first_dt` and
-    `growth`) hobtwin's graded start — `first_dt`, then each step `growth` times the last up to
-    `dt` — with the steps to the next output time evenly shortened so that they land on it."""
-    steps, t, nominal = [], 0.0, None
+    """The step sequence, `None` marking an output row. Fixed: steps of `dt` (reduced to divide
+    the output interval). Graded (`first_dt`, `growth`): hobtwin's own rule (`Twin::step`), step
+    for step — each output interval in equal pieces near the wanted step (rounded to the nearest
+    count), within `dt` and twice the last step, one piece fewer where that lets the step grow; the
+    wanted step is then the last one times `growth`, up to `dt`."""
+    steps, t = [], 0.0
     outputs = int(round(duration / interval))
+    last, wanted = None, first_dt
     for n_out in range(outputs):
         end = (n_out + 1) * interval
-        while end - t > 1e-9:
-            # The nominal step grows regardless of the shortening that lands on output times.
-            nominal = dt if first_dt is None else (first_dt if nominal is None else min(nominal * growth, dt))
-            remaining = end - t
-            pieces = max(1, int(math.ceil(remaining / nominal - 1e-9)))
-            h = remaining / pieces
-            steps.append(h)
-            t += h
+        if first_dt is None:
+            while end - t > 1e-9:
+                remaining = end - t
+                h = remaining / max(1, int(math.ceil(remaining / dt - 1e-9)))
+                steps.append(h)
+                t += h
+        else:
+            remaining = call = end - t
+            while remaining > 1e-12 * call:
+                pieces = max(math.floor(remaining / wanted + 0.5), 1)  # Rust's round: half away from 0
+                pieces = max(pieces, math.ceil(remaining / dt - 1e-9))
+                if last is not None:
+                    pieces = max(pieces, math.ceil(remaining / (MAX_STEP_RATIO * last) - 1e-9))
+                    pieces = _one_piece_fewer_to_grow(remaining, pieces, last, wanted, dt)
+                h = remaining / pieces
+                steps.append(h)
+                t += h
+                remaining -= h
+                last, wanted = h, min(h * growth, dt)
         steps.append(None)  # an output row
     return steps
 
