@@ -184,25 +184,7 @@ pub fn element_heat_on(
     kernel: HeatKernel,
     out: &mut ElementHeat,
 ) {
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: the CPU has AVX2, checked just above.
-        unsafe {
-            element_heat_avx2(
-                storage,
-                conduction,
-                temps,
-                water,
-                material,
-                capacity_coefficient,
-                flux_coefficient,
-                kernel,
-                out,
-            )
-        };
-        return;
-    }
-    element_heat_body(
+    let args = KernelArgs {
         storage,
         conduction,
         temps,
@@ -211,8 +193,27 @@ pub fn element_heat_on(
         capacity_coefficient,
         flux_coefficient,
         kernel,
-        out,
-    );
+    };
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2, checked just above.
+        unsafe { element_heat_avx2(&args, out) };
+        return;
+    }
+    element_heat_body(&args, out);
+}
+
+/// The inputs of [`element_heat_on`], passed on as one.
+#[derive(Clone, Copy)]
+struct KernelArgs<'a> {
+    storage: &'a HeatTables,
+    conduction: &'a HeatTables,
+    temps: &'a [f64; 9],
+    water: &'a [f64; 9],
+    material: &'a Material,
+    capacity_coefficient: f64,
+    flux_coefficient: f64,
+    kernel: HeatKernel,
 }
 
 /// [`element_heat_body`] compiled for AVX2.
@@ -221,19 +222,23 @@ pub fn element_heat_on(
 /// The CPU must support AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-#[allow(clippy::too_many_arguments)]
-unsafe fn element_heat_avx2(
-    storage: &HeatTables,
-    conduction: &HeatTables,
-    temps: &[f64; 9],
-    water: &[f64; 9],
-    material: &Material,
-    capacity_coefficient: f64,
-    flux_coefficient: f64,
-    kernel: HeatKernel,
-    out: &mut ElementHeat,
-) {
-    element_heat_body(
+unsafe fn element_heat_avx2(args: &KernelArgs, out: &mut ElementHeat) {
+    element_heat_body(args, out);
+}
+
+#[inline(always)]
+fn element_heat_body(args: &KernelArgs, out: &mut ElementHeat) {
+    // Three specialisations, so that each computes only what it returns.
+    match (args.kernel.conduction, args.kernel.jacobian) {
+        (false, _) => heat_terms::<false, false>(args, out),
+        (true, false) => heat_terms::<true, false>(args, out),
+        (true, true) => heat_terms::<true, true>(args, out),
+    }
+}
+
+#[inline(always)]
+fn heat_terms<const CONDUCTION: bool, const JACOBIAN: bool>(args: &KernelArgs, out: &mut ElementHeat) {
+    let KernelArgs {
         storage,
         conduction,
         temps,
@@ -242,74 +247,7 @@ unsafe fn element_heat_avx2(
         capacity_coefficient,
         flux_coefficient,
         kernel,
-        out,
-    );
-}
-
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn element_heat_body(
-    storage: &HeatTables,
-    conduction: &HeatTables,
-    temps: &[f64; 9],
-    water: &[f64; 9],
-    material: &Material,
-    capacity_coefficient: f64,
-    flux_coefficient: f64,
-    kernel: HeatKernel,
-    out: &mut ElementHeat,
-) {
-    // Three specialisations, so that each computes only what it returns.
-    match (kernel.conduction, kernel.jacobian) {
-        (false, _) => heat_terms::<false, false>(
-            storage,
-            conduction,
-            temps,
-            water,
-            material,
-            capacity_coefficient,
-            flux_coefficient,
-            kernel,
-            out,
-        ),
-        (true, false) => heat_terms::<true, false>(
-            storage,
-            conduction,
-            temps,
-            water,
-            material,
-            capacity_coefficient,
-            flux_coefficient,
-            kernel,
-            out,
-        ),
-        (true, true) => heat_terms::<true, true>(
-            storage,
-            conduction,
-            temps,
-            water,
-            material,
-            capacity_coefficient,
-            flux_coefficient,
-            kernel,
-            out,
-        ),
-    }
-}
-
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn heat_terms<const CONDUCTION: bool, const JACOBIAN: bool>(
-    storage: &HeatTables,
-    conduction: &HeatTables,
-    temps: &[f64; 9],
-    water: &[f64; 9],
-    material: &Material,
-    capacity_coefficient: f64,
-    flux_coefficient: f64,
-    kernel: HeatKernel,
-    out: &mut ElementHeat,
-) {
+    } = *args;
     let shapes = &*SHAPES;
     // T, c_w and ∇T at the points.
     let (mut t, mut cw, mut gr, mut gz) = ([0.0; LANES], [0.0; LANES], [0.0; LANES], [0.0; LANES]);
@@ -594,31 +532,19 @@ mod tests {
                     conduction: conduction_on,
                 };
                 let (mut portable, mut wide) = (ElementHeat::default(), ElementHeat::default());
-                element_heat_body(
-                    &storage,
-                    &conduction,
-                    &temps,
-                    &water,
-                    &material,
-                    3.0,
-                    0.7,
+                let args = KernelArgs {
+                    storage: &storage,
+                    conduction: &conduction,
+                    temps: &temps,
+                    water: &water,
+                    material: &material,
+                    capacity_coefficient: 3.0,
+                    flux_coefficient: 0.7,
                     kernel,
-                    &mut portable,
-                );
-                // SAFETY: AVX2 was detected above.
-                unsafe {
-                    element_heat_avx2(
-                        &storage,
-                        &conduction,
-                        &temps,
-                        &water,
-                        &material,
-                        3.0,
-                        0.7,
-                        kernel,
-                        &mut wide,
-                    )
                 };
+                element_heat_body(&args, &mut portable);
+                // SAFETY: AVX2 was detected above.
+                unsafe { element_heat_avx2(&args, &mut wide) };
                 assert_eq!(portable.enthalpy_moment, wide.enthalpy_moment, "{kernel:?}");
                 assert_eq!(portable.conduction, wide.conduction, "{kernel:?}");
                 assert_eq!(portable.jacobian, wide.jacobian, "{kernel:?}");

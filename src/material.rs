@@ -46,7 +46,7 @@ pub fn water_enthalpy(t_k: f64) -> (f64, f64) {
 }
 
 /// Properties at one point.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct ThermalState {
     /// Volumetric enthalpy H relative to 0 °C (J/m³).
     pub enthalpy_j_m3: f64,
@@ -174,24 +174,9 @@ impl Material {
     /// Properties at temperature `t_k` (K) and water concentration `c_w` (kg/m³).
     #[inline(always)]
     pub fn state(&self, t_k: f64, c_w: f64) -> ThermalState {
-        match *self {
-            Material::Meat {
-                dry_density_kg_m3,
-                conductivity_g,
-            } => {
-                if conductivity_g == 0.0 {
-                    meat_parallel_state(dry_density_kg_m3, t_k, c_w)
-                } else {
-                    meat_state(dry_density_kg_m3, conductivity_g, t_k, c_w)
-                }
-            }
-            Material::Gel { dry_density_kg_m3 } => gel_state(dry_density_kg_m3, t_k, c_w),
-            Material::Constant {
-                density_kg_m3,
-                specific_heat_j_kgk,
-                conductivity_w_mk,
-            } => constant_state(density_kg_m3, specific_heat_j_kgk, conductivity_w_mk, t_k),
-        }
+        let mut state = ThermalState::default();
+        self.each_state(&[t_k], &[c_w], |_, s| state = s);
+        state
     }
 
     /// [`Material::state`] at `N` points at once: the law is chosen once and its formulas run
