@@ -62,18 +62,57 @@ pub struct ThermalState {
     pub conductivity_water_slope: f64,
 }
 
-/// Meat with the parallel model alone (Table 1's g = 0; Eqs. 18, 19, 21).
+/// What both meat laws evaluate at a point: volume fractions, the phases' enthalpies and heat
+/// capacities, the protein's conductivity and its slope.
+struct MeatPoint {
+    /// 1/ρ_w: multiplied, not divided (two divisions were a third of the law's time; it runs at
+    /// every quadrature point of every assembly).
+    per_rho_w: f64,
+    phi_w: f64,
+    phi_s: f64,
+    hw: f64,
+    cw: f64,
+    hs: f64,
+    cs: f64,
+    kp: f64,
+    dkp: f64,
+}
+
 #[inline(always)]
-fn meat_parallel_state(dry_density_kg_m3: f64, t_k: f64, c_w: f64) -> ThermalState {
+fn meat_point(t_k: f64, c_w: f64) -> MeatPoint {
     let theta = t_k - ZERO_CELSIUS_K;
-    // Multiplications by 1/ρ_w: two divisions were a third of this function's time (it runs at
-    // every quadrature point of every assembly).
     let per_rho_w = 1.0 / water::DENSITY_KG_M3;
     let phi_w = c_w * per_rho_w;
-    let phi_s = 1.0 - phi_w;
     let (hw, cw) = quadratic_integral(&water::SPECIFIC_HEAT_J_KGK, theta);
     let (hs, cs) = quadratic_integral(&protein::SPECIFIC_HEAT_J_KGK, theta);
     let (kp, dkp) = quadratic(&protein::CONDUCTIVITY_W_MK, theta);
+    MeatPoint {
+        per_rho_w,
+        phi_w,
+        phi_s: 1.0 - phi_w,
+        hw,
+        cw,
+        hs,
+        cs,
+        kp,
+        dkp,
+    }
+}
+
+/// Meat with the parallel model alone (Table 1's g = 0; Eqs. 18, 19, 21).
+#[inline(always)]
+fn meat_parallel_state(dry_density_kg_m3: f64, t_k: f64, c_w: f64) -> ThermalState {
+    let MeatPoint {
+        per_rho_w,
+        phi_w,
+        phi_s,
+        hw,
+        cw,
+        hs,
+        cs,
+        kp,
+        dkp,
+    } = meat_point(t_k, c_w);
     let kw = water::CONDUCTIVITY_W_MK;
     ThermalState {
         enthalpy_j_m3: dry_density_kg_m3 * hs + c_w * hw,
@@ -88,13 +127,17 @@ fn meat_parallel_state(dry_density_kg_m3: f64, t_k: f64, c_w: f64) -> ThermalSta
 /// Meat with Eq. 22's blend of the parallel (Eq. 19) and series bounds, g > 0.
 #[inline(always)]
 fn meat_state(dry_density_kg_m3: f64, conductivity_g: f64, t_k: f64, c_w: f64) -> ThermalState {
-    let theta = t_k - ZERO_CELSIUS_K;
-    let per_rho_w = 1.0 / water::DENSITY_KG_M3;
-    let phi_w = c_w * per_rho_w;
-    let phi_s = 1.0 - phi_w;
-    let (hw, cw) = quadratic_integral(&water::SPECIFIC_HEAT_J_KGK, theta);
-    let (hs, cs) = quadratic_integral(&protein::SPECIFIC_HEAT_J_KGK, theta);
-    let (kp, dkp) = quadratic(&protein::CONDUCTIVITY_W_MK, theta);
+    let MeatPoint {
+        per_rho_w,
+        phi_w,
+        phi_s,
+        hw,
+        cw,
+        hs,
+        cs,
+        kp,
+        dkp,
+    } = meat_point(t_k, c_w);
     let kw = water::CONDUCTIVITY_W_MK;
     let k_parallel = phi_s * kp + phi_w * kw;
     let series_inv = phi_s / kp + phi_w / kw;
