@@ -1078,7 +1078,7 @@ impl ColumnTwin {
             let need_jacobian = !(factored && (contracting || stale_contracting || chord));
             // The step's last assembly, at the converged iterate, gives its moments and rates and
             // needs no Jacobian.
-            let converged = iterations > 0 && last_update <= tolerance_k;
+            let converged = crate::twin::newton_converged(iterations, last_update, previous_update, tolerance_k);
             let freeze = self.placed_at_s.is_none() && self.model.rests_in_equilibrium;
             let rates = self.assemble(&u, weights, h, inputs, freeze, need_jacobian && !converged);
             if converged {

@@ -171,6 +171,23 @@ pub(crate) fn serves_step(made: Option<(f64, f64, f64)>, wanted: (f64, f64, f64)
     })
 }
 
+/// Whether a step's Newton iteration has converged after `iterations` updates, the last two of
+/// (scaled) sizes `last` and `previous` (K): the last update is within `tolerance`, or, from the
+/// second update on, the error it leaves, estimated from the contraction ρ = last/previous as
+/// ρ/(1 − ρ)·last, is (the stopping rule of Hairer & Wanner's RADAU5, Solving ODEs II §IV.8). A
+/// reused factorisation converges linearly (ρ ≈ 0.005–0.02 on b1), and the estimate spares the
+/// iteration that only confirms it (docs/model.md).
+pub(crate) fn newton_converged(iterations: usize, last: f64, previous: f64, tolerance: f64) -> bool {
+    if iterations == 0 {
+        return false;
+    }
+    if last <= tolerance {
+        return true;
+    }
+    let rate = last / previous;
+    iterations >= 2 && rate < 1.0 && rate / (1.0 - rate) * last <= tolerance
+}
+
 /// A factorisation is reused while each Newton update is at most this fraction of the previous.
 const JACOBIAN_REUSE_CONTRACTION: f64 = 0.2;
 
@@ -1692,7 +1709,7 @@ impl Twin {
                 && iterations < MAX_STALE_ITERATIONS;
             // The step's last assembly, at the converged iterate, gives its moments and rates: no
             // Jacobian, and no conduction unless Crank–Nicolson's history needs it.
-            let converged = iterations > 0 && last_update <= tolerance_k;
+            let converged = newton_converged(iterations, last_update, previous_update, tolerance_k);
             self.work.need_jacobian =
                 !converged && (model.splitting.is_some() || !(factored && (contracting || stale_contracting || chord)));
             self.work.moments_only = converged && time.integrator != Integrator::CrankNicolson;

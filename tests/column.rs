@@ -2,6 +2,8 @@
 //! Q9 element across, a symmetry side): the same model, so the same numbers up to the Newton
 //! tolerance and the Q9 column's radial round-off; and its own energy and water balances.
 
+mod common;
+
 use hobtwin::scene::Scene;
 use hobtwin::simulate::Row;
 
@@ -84,14 +86,36 @@ fn the_1d_solver_matches_the_column_solved_by_the_2d_twin() {
 #[test]
 fn the_1d_solver_conserves_energy_and_water() {
     for name in ["burger-f5", "gel-f5"] {
-        let sim = hobtwin::column::simulate(&column_scene(name)).unwrap();
-        let energy = sim.energy_balance.residual_fraction;
-        let water = sim.water_balance.unwrap().residual_fraction;
-        println!("{name}: energy residual {energy:.2e} of supplied, water {water:.2e} of initial");
-        // Exact but for the Newton tolerance (10⁻⁴ K on every step), as the 2D twin's.
-        assert!(energy.abs() < 1e-5, "{name}: energy residual {energy}");
-        assert!(water.abs() < 1e-5, "{name}: water residual {water}");
-        assert!(sim.energy_balance.evaporation_j > 0.0 && sim.water_balance.unwrap().evaporated_kg > 0.0);
+        let scene = column_scene(name);
+        let sim = hobtwin::column::simulate(&scene).unwrap();
+        let (energy, water) = (sim.energy_balance, sim.water_balance.unwrap());
+        // Exact but for the Newton tolerance (10⁻⁴ K on every step), as the 2D twin's. The 1D
+        // solver reports its balances scaled to the whole product, and so is the bound.
+        let whole = Scene {
+            mesh: hobtwin::scene::MeshConfig {
+                column: false,
+                ..scene.mesh.clone()
+            },
+            ..scene.clone()
+        };
+        let (energy_bound, water_bound) = (
+            common::newton_energy_bound_j(&whole, sim.steps),
+            common::newton_water_bound_kg(&whole, sim.steps),
+        );
+        println!(
+            "{name}: energy residual {:.2e} J ({:.1e} of supplied; bound {energy_bound:.1e} J), water {:.2e} kg \
+             ({:.1e} of initial; bound {water_bound:.1e} kg)",
+            energy.residual_j, energy.residual_fraction, water.residual_kg, water.residual_fraction
+        );
+        assert!(
+            energy.residual_j.abs() <= energy_bound,
+            "{name}: energy residual {energy:?}"
+        );
+        assert!(
+            water.residual_kg.abs() <= water_bound,
+            "{name}: water residual {water:?}"
+        );
+        assert!(energy.evaporation_j > 0.0 && water.evaporated_kg > 0.0);
     }
 }
 

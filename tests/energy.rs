@@ -8,30 +8,10 @@ use hobtwin::scene::Integrator;
 use hobtwin::simulate::simulate;
 use hobtwin::twin::{Inputs, Twin};
 
-/// What the Newton tolerance leaves of a closed system's energy (J): its heat capacity (the pan's,
-/// and the product's taken with water's c_p, an upper bound) times the tolerance, i.e. every node
-/// off by one tolerance. A step converged on a factorisation kept from an earlier step contracts
-/// linearly and ends with a residual of this order; a fresh one ends near round-off.
-fn newton_tolerance_energy_j(scene: &hobtwin::scene::Scene) -> f64 {
-    let pan_j_k = match scene.pan {
-        hobtwin::scene::PanConfig::Simulated {
-            radius_m,
-            thickness_m,
-            density_kg_m3,
-            specific_heat_j_kgk,
-            ..
-        } => std::f64::consts::PI * radius_m * radius_m * thickness_m * density_kg_m3 * specific_heat_j_kgk,
-        hobtwin::scene::PanConfig::Prescribed { .. } => 0.0,
-    };
-    let p = &scene.product;
-    let product_j_k = std::f64::consts::PI * p.radius_m * p.radius_m * p.height_m * 1330.0 * 4200.0;
-    (pan_j_k + product_j_k) * scene.time.newton_tolerance_k
-}
-
 /// Goal: a closed system conserves energy. Pan at 140 °C and product at 23.4 °C, every face
 /// insulated (h = 0), hob off (W_max = 0): the total enthalpy is constant, to what the Newton
-/// tolerance leaves (about 10⁻³ J of 30 kJ moved here), while the bodies equilibrate, and the
-/// ledger's residual is zero.
+/// tolerance leaves (`common::newton_energy_bound_j`: about 10⁻³ J of 30 kJ moved here), while the
+/// bodies equilibrate, and the ledger's residual is zero.
 #[test]
 fn insulated_pan_and_product_conserve_energy() {
     for integrator in ["backward-euler", "bdf2", "crank-nicolson"] {
@@ -51,12 +31,14 @@ fn insulated_pan_and_product_conserve_energy() {
             "bdf2" => Integrator::Bdf2,
             _ => Integrator::CrankNicolson,
         };
-        let allowed_j = newton_tolerance_energy_j(&scene);
-        let mut twin = Twin::new(scene).unwrap();
+        // Tight enough that what it leaves is far below any flux the bookkeeping could drop.
+        scene.time.newton_tolerance_k = 1e-8;
+        let mut twin = Twin::new(scene.clone()).unwrap();
         let e0 = twin.energy_balance();
         twin.place_product().unwrap();
         let out = twin.step(600.0, &Inputs::default()).unwrap();
         let b = twin.energy_balance();
+        let allowed_j = common::newton_energy_bound_j(&scene, twin.state().stats.steps);
         let stored = b.stored_pan_j + b.stored_product_j;
         assert_eq!(e0.supplied_j, 0.0);
         assert!(b.supplied_j == 0.0 && b.lost_to_air_j == 0.0);
@@ -74,24 +56,35 @@ fn insulated_pan_and_product_conserve_energy() {
 }
 
 /// Goal: the energy residual of the burger scenes stays within 0.5 % of the energy supplied
-/// (the bookkeeping integrates every flux with the integrator's own weights, so it is at round-off).
+/// and within what the Newton tolerance leaves (the bookkeeping integrates every flux with the
+/// integrator's own weights, so nothing else remains).
 #[test]
 fn burger_energy_balance_closes() {
-    for name in ["burger-f2.toml", "burger-f5.toml", "gel-f2.toml"] {
-        let sim = simulate(&common::shipped(name), |_| {}).unwrap();
+    // The shipped tolerance, and one 100× tighter, whose bound is below a 10⁻⁵ share of the supply.
+    for (name, tighten) in [
+        ("burger-f2.toml", 1.0),
+        ("burger-f2.toml", 0.01),
+        ("burger-f5.toml", 0.01),
+        ("gel-f2.toml", 0.01),
+    ] {
+        let mut scene = common::shipped(name);
+        scene.time.newton_tolerance_k *= tighten;
+        let sim = simulate(&scene, |_| {}).unwrap();
         let b = sim.energy_balance;
         assert!(
             b.residual_fraction.abs() <= 0.005,
             "{name}: residual {:.3e}",
             b.residual_fraction
         );
-        // The Newton tolerance: ~10³ steps stopped at updates ≤ 1e-4 K leave ~1e-9 of the supply
-        // with full Newton, up to a few 1e-7 with factorisations reused across steps (the last
-        // update contracts linearly, not quadratically).
+        let allowed_j = common::newton_energy_bound_j(&scene, sim.steps);
+        println!(
+            "{name} at {:.0e} K: residual {:.2e} J ({:.1e} of the supply), the Newton tolerance's bound {allowed_j:.2e} J",
+            scene.time.newton_tolerance_k, b.residual_j, b.residual_fraction
+        );
         assert!(
-            b.residual_fraction.abs() <= 1e-6,
-            "{name}: residual {:.3e} above the Newton tolerance's share",
-            b.residual_fraction
+            b.residual_j.abs() <= allowed_j,
+            "{name}: residual {:.3e} J above the Newton tolerance's bound {allowed_j:.3e} J",
+            b.residual_j
         );
         assert!(b.evaporation_j > 0.0 && b.lost_to_air_j > 0.0 && b.stored_product_j > 0.0);
     }
@@ -174,8 +167,8 @@ fn a_set_temperature_field_evens_out_conserving_energy() {
     let mut scene = common::shipped("bench/b2-f2.toml");
     scene.air.h_w_m2k = 0.0;
     scene.hob.as_mut().unwrap().max_power_w = 0.0;
-    let allowed_j = newton_tolerance_energy_j(&scene);
-    let mut twin = Twin::new(scene).unwrap();
+    scene.time.newton_tolerance_k = 1e-8;
+    let mut twin = Twin::new(scene.clone()).unwrap();
     twin.place_product().unwrap();
     let nodes = twin.model().mesh.nodes.clone();
     // Hot bottom, cold top: 300 K + 60 K·(1 − z/H) in the product, 380 K in the pan.
@@ -199,9 +192,12 @@ fn a_set_temperature_field_evens_out_conserving_energy() {
         s.iter().cloned().fold(f64::NEG_INFINITY, f64::max) - s.iter().cloned().fold(f64::INFINITY, f64::min)
     };
     let before = spread(&twin);
+    let steps_before = twin.state().stats.steps;
     twin.step(1200.0, &Inputs::default()).unwrap();
     let b = twin.energy_balance();
     let drift = b.stored_pan_j + b.stored_product_j;
+    let allowed_j = common::newton_energy_bound_j(&scene, twin.state().stats.steps - steps_before);
+    println!("drift {drift:.1e} J (allowed {allowed_j:.1e} J)");
     assert!(drift.abs() < allowed_j, "drifted by {drift} J (allowed {allowed_j} J)");
     assert!(spread(&twin) < 0.5 * before, "the field must even out");
 }

@@ -64,3 +64,48 @@ fn equal_pieces_of_a_call_share_one_factorisation() {
     assert!(stats.steps > 400, "{stats:?}");
     assert!(stats.factorizations < stats.steps / 10, "{stats:?}");
 }
+
+/// Goal: on a factorisation kept from an earlier step the iteration converges linearly, and the
+/// stopping rule that estimates the error left from the contraction (`newton_converged`) stops it
+/// after two updates, not the third that only confirms them; the answer stays within the
+/// tolerance's reach of one converged 100× tighter.
+#[test]
+fn steps_on_a_kept_factorisation_stop_on_the_estimated_error() {
+    let mut scene = common::shipped("bench/b1-f5.toml");
+    scene.time.newton_tolerance_k = 1e-4;
+    scene.time.max_step_s = 5.0;
+    let run = |scene: &hobtwin::Scene| {
+        let mut twin = Twin::new(scene.clone()).unwrap();
+        twin.preheat_and_place().unwrap();
+        twin.step(20.0, &Inputs::default()).unwrap();
+        let start = twin.state().stats;
+        let mut rows = Vec::new();
+        for _ in 0..128 {
+            let o = twin.step(5.0, &Inputs::default()).unwrap();
+            rows.push([o.core_c, o.z2mm_c, o.top_c]);
+        }
+        let end = twin.state().stats;
+        (
+            end.steps - start.steps,
+            end.newton_iterations - start.newton_iterations,
+            rows,
+        )
+    };
+    let (steps, iterations, rows) = run(&scene);
+    println!("5 s steps from 20 s to 660 s: {steps} steps, {iterations} Newton updates");
+    assert_eq!(steps, 128);
+    assert!(
+        iterations <= 2 * steps + 2,
+        "two updates a step on the kept factorisation: {iterations} in {steps} steps"
+    );
+    let mut tight = scene;
+    tight.time.newton_tolerance_k = 1e-6;
+    let (_, tight_iterations, reference) = run(&tight);
+    let worst = rows
+        .iter()
+        .zip(&reference)
+        .flat_map(|(a, b)| a.iter().zip(b).map(|(x, y)| (x - y).abs()))
+        .fold(0.0f64, f64::max);
+    println!("largest difference from tol 1e-6 ({tight_iterations} updates): {worst:.2e} °C");
+    assert!(worst < 1e-3, "{worst} °C from the tightly converged run");
+}

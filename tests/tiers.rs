@@ -218,16 +218,19 @@ fn the_column_tier_is_one_dimensional_and_conserves() {
     );
     assert!(radial_t < 1e-3 * axial_t, "temperature varies along r by {radial_t} K");
     assert!(radial_w < 1e-2 * axial_w, "water varies along r by {radial_w} kg/m³");
-    assert!(
-        out.energy_residual_fraction.abs() < 1e-5,
-        "{}",
-        out.energy_residual_fraction
+    // Exact but for the Newton tolerance on every step (`common::newton_energy_bound_j`).
+    let (energy, water) = (twin.energy_balance(), twin.water_balance());
+    let steps = twin.state().stats.steps;
+    let (energy_bound, water_bound) = (
+        common::newton_energy_bound_j(&twin.model().scene, steps),
+        common::newton_water_bound_kg(&twin.model().scene, steps),
     );
-    assert!(
-        out.water_residual_fraction.abs() < 1e-6,
-        "{}",
-        out.water_residual_fraction
+    println!(
+        "residuals: energy {:.2e} J (bound {energy_bound:.1e} J), water {:.2e} kg (bound {water_bound:.1e} kg)",
+        energy.residual_j, water.residual_kg
     );
+    assert!(energy.residual_j.abs() <= energy_bound, "{energy:?}");
+    assert!(water.residual_kg.abs() <= water_bound, "{water:?}");
     // The pan column gets its volume's share of the hob's power (the control law reads as the
     // whole hob's): (w / R_pan)², w the column's width.
     let ledger = &twin.state().ledger;

@@ -308,6 +308,7 @@ def run(problem, duration, interval, dt, integrator, tol, newton="full", max_new
         # Start Newton from the linear extrapolation of the last two steps.
         x = temps.copy() if t_old is None else temps + (step / h_old) * (temps - t_old)
         lu = None
+        last = np.inf
         for it in range(1, max_newton + 1):
             w_q = problem.coefficients(x, c_h)
             res = asm(residual_form, problem.basis, **w_q) + history
@@ -320,8 +321,14 @@ def run(problem, duration, interval, dt, integrator, tol, newton="full", max_new
                 factorizations += 1
             delta = lu.solve(-res)
             x = x + delta
-            if np.max(np.abs(delta)) < tol:
+            # hobtwin's stopping rule (`newton_converged` in src/twin.rs): the update is within
+            # the tolerance or, from the second on, so is the error it leaves, estimated from
+            # the contraction rate as rate / (1 - rate) * update (Hairer & Wanner's RADAU5).
+            size = np.max(np.abs(delta))
+            rate = size / last if it >= 2 else None
+            if size <= tol or (rate is not None and rate < 1.0 and rate / (1.0 - rate) * size <= tol):
                 break
+            last = size
         else:
             raise RuntimeError(f"Newton did not converge in {max_newton} iterations at step {steps + 1}")
         newton_total += it

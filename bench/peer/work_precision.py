@@ -98,7 +98,15 @@ def main():
     ap.add_argument("--scene", required=True)
     ap.add_argument("--reference", required=True, help="converged probe CSV (t_s, core_c, z2mm_c, top_c)")
     ap.add_argument("--hobtwin", required=True, help="the hobtwin binary")
-    ap.add_argument("--meshes", nargs="+", default=["4x5", "6x8", "8x10", "10x12", "12x15"], help="radial x axial")
+    # Square-ish meshes, and the coarsest radial count with every axial one: B1's radial gradients
+    # are weak (h = 5 W/m²K on the side), so its probes' errors barely depend on the radial count
+    # (4x12 and 10x12 differ by < 1e-4 °C) and either code may reach an error cheaper that way.
+    ap.add_argument(
+        "--meshes",
+        nargs="+",
+        default=["4x5", "4x8", "4x10", "4x12", "4x15", "6x8", "8x10", "10x12", "12x15"],
+        help="radial x axial",
+    )
     # Steps that divide the 5 s output interval (the peer reduces any other to one that does).
     ap.add_argument("--peer-dts", nargs="+", type=float, default=[1.0, 5 / 3, 2.5, 5.0])
     ap.add_argument("--hobtwin-steps", nargs="+", type=float, default=[0.5, 1.0, 5 / 3, 2.5, 5.0])

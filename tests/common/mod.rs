@@ -116,3 +116,54 @@ pub fn temp_path(name: &str) -> std::path::PathBuf {
     std::fs::create_dir_all(&dir).expect("a temporary directory");
     dir.join(name)
 }
+
+/// Upper bound on the volumetric heat capacity of any product here (J/m³K): solid density ×
+/// the larger of water's and the solid's specific heat (the meat and the gel hold less).
+const PRODUCT_HEAT_CAPACITY_BOUND_J_M3K: f64 = 1330.0 * 4200.0;
+
+/// What the Newton tolerance may leave in the energy ledger after `steps` steps (J). Each step's
+/// accepted iterate is within `newton_tolerance_k` of that step's solution at every node (the
+/// stopping rule `newton_converged`, src/twin.rs), so the step's global residual — its energy
+/// error — is at most a₀·C·tol, with a₀ ≤ 5/3 for BDF2 at step ratios ≤ 2 and C the heat capacity
+/// of pan and product; the factor 2 bounds a₀ and the multistep history together.
+pub fn newton_energy_bound_j(scene: &Scene, steps: usize) -> f64 {
+    let pan_j_k = match scene.pan {
+        hobtwin::scene::PanConfig::Simulated {
+            radius_m,
+            thickness_m,
+            density_kg_m3,
+            specific_heat_j_kgk,
+            ..
+        } => {
+            let r = modelled_radius_m(scene, radius_m);
+            std::f64::consts::PI * r * r * thickness_m * density_kg_m3 * specific_heat_j_kgk
+        }
+        hobtwin::scene::PanConfig::Prescribed { .. } => 0.0,
+    };
+    let product_j_k = product_volume_m3(scene) * PRODUCT_HEAT_CAPACITY_BOUND_J_M3K;
+    2.0 * steps as f64 * (pan_j_k + product_j_k) * scene.time.newton_tolerance_k
+}
+
+/// As [`newton_energy_bound_j`] for the water ledger (kg): the water's tolerance (kg/m³) over the
+/// product's volume, per step; zero without water transport.
+pub fn newton_water_bound_kg(scene: &Scene, steps: usize) -> f64 {
+    scene.moisture.as_ref().map_or(0.0, |m| {
+        2.0 * steps as f64 * product_volume_m3(scene) * m.newton_tolerance_kg_m3
+    })
+}
+
+/// The product's modelled volume (m³): a 1D column's ([`hobtwin::mesh::column_width_m`]) when
+/// the scene's mesh is one.
+fn product_volume_m3(scene: &Scene) -> f64 {
+    let p = &scene.product;
+    let r = modelled_radius_m(scene, p.radius_m);
+    std::f64::consts::PI * r * r * p.height_m
+}
+
+fn modelled_radius_m(scene: &Scene, radius_m: f64) -> f64 {
+    if scene.mesh.column {
+        hobtwin::mesh::column_width_m(scene.product.height_m).min(radius_m)
+    } else {
+        radius_m
+    }
+}
