@@ -14,7 +14,8 @@ BDF2 started by one backward-Euler step (or backward Euler throughout), with fix
 --graded, hobtwin's step sequence (variable-step BDF2 from [time] first_step_s growing by
 step_growth up to --dt, landing on every output time); each step is
 solved by Newton (exact Jacobian including dk/dT, sparse LU; or, with --newton chord, the
-Jacobian of the step's first iterate reused) until max |dT| < tol.
+Jacobian of the step's first iterate reused) until max |dT| <= tol or, from the second update on,
+the error it leaves, estimated as rate / (1 - rate) * max |dT|, is (hobtwin's stopping rule).
 
 Prints one JSON line (the timing) and optionally writes the probe rows as CSV.
 """
