@@ -77,7 +77,10 @@ pub struct ServeReport {
 pub struct Status {
     /// Wall-clock time since the service started, in simulated seconds.
     pub service_time_s: f64,
-    /// `waiting` (no product yet), `running`, `stale` (no recent pan temperature), `failed`.
+    /// `waiting` (no product yet), `running`, `stale` (no recent pan temperature), `degraded`
+    /// (its last step failed even on shorter steps: the twin holds its last good state and tries
+    /// again with the next sample; `last_rejection` says why), `failed` (it cannot go on until the
+    /// next `placed` or `reset`).
     pub health: String,
     /// Time since the product was placed (s); absent before.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -87,6 +90,13 @@ pub struct Status {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub last_rejection: Option<String>,
     pub overruns: u64,
+    /// Twin steps whose Newton iteration failed and were retried shorter, since the twin started.
+    #[serde(default)]
+    pub retried_steps: u64,
+    /// Twin steps that failed even when retried shorter (each left the twin at its last good
+    /// state), since the twin started.
+    #[serde(default)]
+    pub failed_steps: u64,
     /// Simulated seconds the last step advanced per wall second it took to solve: the headroom
     /// over real time (null before the first step).
     pub real_time_factor: f64,
@@ -398,13 +408,15 @@ fn status_of(hob: &HobTwin, service: &str, now_s: f64, stale_after_s: f64, overr
         InputMode::MeasuredPower => (hob.power_seen_at_s, "power"),
     };
     let stale = now_s - seen > stale_after_s;
-    let health = match (driver.error(), driver.twin(), stale) {
-        (Some(_), _, _) => "failed",
-        (None, None, _) => "waiting",
-        (None, Some(_), _) if !driver.placed() => "waiting",
-        (None, Some(_), true) => "stale",
-        (None, Some(_), false) => "running",
+    let health = match (&driver.failed, &driver.step_error, driver.twin(), stale) {
+        (Some(_), _, _, _) => "failed",
+        (None, Some(_), Some(_), _) => "degraded",
+        (None, _, None, _) => "waiting",
+        (None, _, Some(_), _) if !driver.placed() => "waiting",
+        (None, _, Some(_), true) => "stale",
+        (None, _, Some(_), false) => "running",
     };
+    let stats = driver.twin().map(|t| t.state().stats).unwrap_or_default();
     Status {
         service_time_s: now_s,
         health: health.into(),
@@ -416,6 +428,8 @@ fn status_of(hob: &HobTwin, service: &str, now_s: f64, stale_after_s: f64, overr
             .map(str::to_string)
             .or_else(|| driver.last_rejection.clone()),
         overruns,
+        retried_steps: stats.retried_steps as u64,
+        failed_steps: stats.failed_steps as u64,
         real_time_factor: factor,
         scene: driver.scene.clone(),
         service: service.to_string(),

@@ -38,7 +38,7 @@ use crate::solver::{LinearSolverKind, SolverError, SparseSolver, SymbolicFactori
 #[derive(Debug, thiserror::Error)]
 pub enum TwinError {
     #[error(
-        "Newton did not converge at t = {clock_s:.3} s after switch-on (step {step_s:.4} s): largest update \
+        "Newton did not converge at t = {clock_s:.3} s after switch-on (step {step_s:.3e} s): largest update \
          {update_k:.3e} K-equivalent after {iterations} iterations (tolerance {tolerance_k:.1e} K), at {location}"
     )]
     NotConverged {
@@ -143,6 +143,9 @@ pub struct SolverStats {
     pub newton_iterations: usize,
     /// Steps whose Newton iteration failed and were retried shorter.
     pub retried_steps: usize,
+    /// Calls of [`Twin::step`] that failed even after the retries: each left the twin as it was
+    /// before the call (the work it did still counts in these statistics).
+    pub failed_steps: usize,
     /// Steps redone with backward Euler because BDF2/Crank–Nicolson made water negative.
     pub positivity_restarts: usize,
     /// Numeric factorisations of the Newton matrix (fewer than iterations: it is reused while
@@ -1096,6 +1099,30 @@ pub struct TwinState {
     pub vaporised_kg_m3: Vec<f64>,
 }
 
+/// Copies every field of a [`TwinState`] with `clone_from` (vectors keep their storage); the
+/// destructuring makes a field added to the state and left out here a compile error.
+macro_rules! assign_state_fields {
+    ($dst:expr, $src:expr; $($field:ident),* $(,)?) => {{
+        let TwinState { $($field: _),* } = $src;
+        $( $dst.$field.clone_from(&$src.$field); )*
+    }};
+}
+
+impl TwinState {
+    /// Makes this state a copy of `other` in the storage it has: no allocation once the vectors
+    /// have their lengths (the backup of [`Twin::step`]).
+    fn assign_from(&mut self, other: &TwinState) {
+        assign_state_fields!(self, other;
+            clock_s, placed_at_s, removed_at_s, flips, contact_conductance_factor,
+            look_ahead_max_step_s, look_ahead_holds_shape, unknowns, target_k, previous_unknowns,
+            moment, previous_moment, flux, last_step_s, next_step_s, steps_since_restart, rates,
+            last_increment, ledger, ledger_at_placement, product_enthalpy_at_placement_j, stats,
+            displacement_m, previous_displacement_m, previous_mechanics_interval_s, solid_growth,
+            shape, mechanics_clock_s, current_nodes, shape_version, link_scale, vaporised_kg_m3,
+        );
+    }
+}
+
 struct Workspace {
     values: Vec<f64>,
     residual: Vec<f64>,
@@ -1132,6 +1159,8 @@ struct Workspace {
     /// Water leaving each control volume as vapour (boiling inside it, evaporation from its faces)
     /// at the last assembly (kg/s).
     vapour_rate_kg_s: Vec<f64>,
+    /// The state at the start of the current [`Twin::step`] call, restored if the call fails.
+    backup: Option<Box<TwinState>>,
 }
 
 impl Workspace {
@@ -1159,6 +1188,7 @@ impl Workspace {
             solid_growth: Vec::with_capacity(model.mesh.product_nodes.len()),
             solid_equilibrium: Vec::with_capacity(model.solid.as_ref().map_or(0, |sp| sp.model.displacement_len())),
             vapour_rate_kg_s: vec![0.0; model.moisture.as_ref().map_or(0, |m| m.grid.volume_m3.len())],
+            backup: None,
             split: model.splitting.as_ref().map(|sp| SplitWork {
                 heat_rhs: vec![0.0; sp.heat_pattern.dimension()],
                 water_rhs: vec![0.0; sp.water_pattern.dimension()],
@@ -1569,9 +1599,33 @@ impl Twin {
     /// graded from `first_step_s` after a discontinuity up to `max_step_s`.
     pub fn step(&mut self, dt_s: f64, inputs: &Inputs) -> Result<Outputs, TwinError> {
         check_step_inputs(dt_s, inputs)?;
+        // A setpoint is kept even if the step fails: the hob set it.
         if let Some(sp) = inputs.setpoint_k {
             self.state.target_k = sp;
         }
+        // The state before the call, in storage kept from call to call (no allocation after the
+        // first): a call that fails leaves the twin as it was, never half-stepped.
+        match &mut self.work.backup {
+            Some(backup) => backup.assign_from(&self.state),
+            None => self.work.backup = Some(Box::new(self.state.clone())),
+        }
+        let result = self.advance(dt_s, inputs);
+        if result.is_err() {
+            let backup = self.work.backup.as_ref().expect("backed up above");
+            let (stats, shape_version) = (self.state.stats, self.state.shape_version);
+            self.state.assign_from(backup);
+            self.state.stats = SolverStats {
+                failed_steps: stats.failed_steps + 1,
+                ..stats
+            };
+            // The geometry cached for the abandoned shape must not pass for the restored one.
+            self.state.shape_version = shape_version + 1;
+        }
+        result
+    }
+
+    /// [`Twin::step`] without its checks and its restore on failure.
+    fn advance(&mut self, dt_s: f64, inputs: &Inputs) -> Result<Outputs, TwinError> {
         let model = self.model.clone();
         let time = &model.scene.time;
         let max_step_s = self.state.look_ahead_max_step_s.unwrap_or(time.max_step_s);

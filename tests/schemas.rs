@@ -135,6 +135,8 @@ fn every_payload_matches_its_schema() {
                 rejected_inputs: 2,
                 last_rejection: Some("power_w must be between 0 and 100000 (got -5)".into()),
                 overruns: 0,
+                retried_steps: 3,
+                failed_steps: 1,
                 real_time_factor: factor,
                 scene: "burger-f2".into(),
                 service: "7f3a".into(),

@@ -333,3 +333,62 @@ async fn fixed_pan_input_ignores_power() {
     a.close().await.unwrap();
     b.close().await.unwrap();
 }
+
+/// Goal: a twin whose steps fail even when retried shorter says so — `degraded`, with the retries
+/// and failures counted on its status and the reason in `last_rejection` — holds its last good
+/// state (no prediction is published, its time stays at placement) and the service goes on.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_twin_that_cannot_step_reports_degraded_and_holds_its_state() {
+    let (a, b) = session_pair().await;
+    let prefix = "t-degraded/";
+    let cores = collect(&b, format!("{prefix}twin/h5/core_temperature")).await;
+    let statuses = collect(&b, format!("{prefix}twin/h5/status")).await;
+    let mut config = serve_config(prefix);
+    // One Newton iteration allowed, to a tolerance below any round-off: no step can converge,
+    // however short.
+    let mut scene = short_burger();
+    scene.time.max_newton_iterations = 1;
+    scene.time.newton_tolerance_k = 1e-300;
+    config.scenes = BTreeMap::from([("burger-f2".to_string(), scene)]);
+    config.input = hobtwin::service::InputChoice::Pan;
+    let (stop_tx, service) = spawn_service(a, config);
+    tokio::time::sleep(Duration::from_millis(200)).await;
+    let put = |topic: &str, body: String| {
+        let key = format!("{prefix}hob/h5/{topic}");
+        let b = &b;
+        async move { b.put(key, body).await.unwrap() }
+    };
+    put("event", r#"{"event": "placed", "source_time_s": 0.0}"#.into()).await;
+    for k in 1..12 {
+        put(
+            "pan/temperature",
+            format!(r#"{{"temperature_c": 150.0, "source_time_s": {}}}"#, k as f64),
+        )
+        .await;
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    stop_tx.send(()).unwrap();
+    let (report, a) = service.await.unwrap().unwrap();
+    assert!(
+        cores.lock().unwrap().is_empty(),
+        "a failed step must not publish a prediction"
+    );
+    let last: Status = serde_json::from_str(&statuses.lock().unwrap().last().unwrap().1).unwrap();
+    println!("{last:?}");
+    assert_eq!(last.health, "degraded", "{last:?}");
+    assert!(
+        last.failed_steps >= 1 && last.retried_steps > last.failed_steps,
+        "{last:?}"
+    );
+    assert_eq!(
+        last.time_s,
+        Some(0.0),
+        "the twin holds its state at placement: {last:?}"
+    );
+    let reason = last.last_rejection.as_deref().unwrap_or_default();
+    assert!(reason.contains("Newton did not converge"), "{reason}");
+    assert!(report.steps > 0, "the service kept stepping");
+    a.close().await.unwrap();
+    b.close().await.unwrap();
+}
