@@ -79,7 +79,8 @@ pub struct Status {
     pub service_time_s: f64,
     /// `waiting` (no product yet), `running`, `stale` (no recent pan temperature), `degraded`
     /// (its last step failed even on shorter steps: the twin holds its last good state and tries
-    /// again with the next sample; `last_rejection` says why), `failed` (it cannot go on until the
+    /// again with the next sample, `last_rejection` says why; or its last shrinkage update failed
+    /// and the product holds its last equilibrium shape), `failed` (it cannot go on until the
     /// next `placed` or `reset`).
     pub health: String,
     /// Time since the product was placed (s); absent before.
@@ -97,6 +98,9 @@ pub struct Status {
     /// state), since the twin started.
     #[serde(default)]
     pub failed_steps: u64,
+    /// Shrinkage updates that failed, after which the product kept its last equilibrium shape.
+    #[serde(default)]
+    pub mechanics_held: u64,
     /// Simulated seconds the last step advanced per wall second it took to solve: the headroom
     /// over real time (null before the first step).
     pub real_time_factor: f64,
@@ -411,6 +415,7 @@ fn status_of(hob: &HobTwin, service: &str, now_s: f64, stale_after_s: f64, overr
     let health = match (&driver.failed, &driver.step_error, driver.twin(), stale) {
         (Some(_), _, _, _) => "failed",
         (None, Some(_), Some(_), _) => "degraded",
+        (None, None, Some(t), _) if t.state().shape_held => "degraded",
         (None, _, None, _) => "waiting",
         (None, _, Some(_), _) if !driver.placed() => "waiting",
         (None, _, Some(_), true) => "stale",
@@ -430,6 +435,7 @@ fn status_of(hob: &HobTwin, service: &str, now_s: f64, stale_after_s: f64, overr
         overruns,
         retried_steps: stats.retried_steps as u64,
         failed_steps: stats.failed_steps as u64,
+        mechanics_held: stats.mechanics_held as u64,
         real_time_factor: factor,
         scene: driver.scene.clone(),
         service: service.to_string(),

@@ -159,6 +159,9 @@ pub struct SolverStats {
     /// Numeric factorisations of the mechanics tangent (fewer than iterations: reused while the
     /// iteration contracts).
     pub mechanics_factorizations: usize,
+    /// Shrinkage updates that did not converge even in smaller growth increments: the product kept
+    /// its last equilibrium shape (its shrinkage held) until a later update converged.
+    pub mechanics_held: usize,
 }
 
 /// Whether a factorisation made for a step of (length, a₀, θ) `made` serves a step of `wanted`:
@@ -496,11 +499,16 @@ fn zone_weights(mesh: &Mesh, r_min: f64, r_max: f64, z_lo: f64, z_hi: f64) -> (V
 impl Model {
     /// Builds the model of a validated scene.
     pub fn new(scene: Scene) -> Result<Model, TwinError> {
-        if scene.mesh.column && scene.mechanics.is_some() {
-            // As `Scene::validate` says, for scenes built in code.
-            return Err(TwinError::InvalidInput(
-                "mesh.column with [mechanics]: a column (the 1D tier) has no shrinkage to solve".into(),
-            ));
+        // A scene built or changed in code is checked as a loaded one is: an error naming the
+        // key, never a panic further in (a probe outside a product made thinner, say).
+        let problems = scene.validate();
+        if !problems.is_empty() {
+            let list: Vec<String> = problems.iter().map(|p| format!("{}: {}", p.key, p.reason)).collect();
+            return Err(TwinError::InvalidInput(format!(
+                "scene '{}' is invalid: {}",
+                scene.name,
+                list.join("; ")
+            )));
         }
         let pan_geometry = match scene.pan {
             PanConfig::Simulated {
@@ -1097,6 +1105,8 @@ pub struct TwinState {
     /// Water that left each product control volume as vapour since switch-on, per reference volume
     /// (kg/m³): it leaves gas-filled pores, which do not collapse (docs/model.md).
     pub vaporised_kg_m3: Vec<f64>,
+    /// The last shrinkage update failed and the product holds its last equilibrium shape.
+    pub shape_held: bool,
 }
 
 /// Copies every field of a [`TwinState`] with `clone_from` (vectors keep their storage); the
@@ -1119,6 +1129,7 @@ impl TwinState {
             last_increment, ledger, ledger_at_placement, product_enthalpy_at_placement_j, stats,
             displacement_m, previous_displacement_m, previous_mechanics_interval_s, solid_growth,
             shape, mechanics_clock_s, current_nodes, shape_version, link_scale, vaporised_kg_m3,
+            shape_held,
         );
     }
 }
@@ -1161,6 +1172,9 @@ struct Workspace {
     vapour_rate_kg_s: Vec<f64>,
     /// The state at the start of the current [`Twin::step`] call, restored if the call fails.
     backup: Option<Box<TwinState>>,
+    /// Fault injection for the tests: the substep after this many more fails.
+    #[cfg(test)]
+    fail_after_substeps: Option<usize>,
 }
 
 impl Workspace {
@@ -1189,6 +1203,8 @@ impl Workspace {
             solid_equilibrium: Vec::with_capacity(model.solid.as_ref().map_or(0, |sp| sp.model.displacement_len())),
             vapour_rate_kg_s: vec![0.0; model.moisture.as_ref().map_or(0, |m| m.grid.volume_m3.len())],
             backup: None,
+            #[cfg(test)]
+            fail_after_substeps: None,
             split: model.splitting.as_ref().map(|sp| SplitWork {
                 heat_rhs: vec![0.0; sp.heat_pattern.dimension()],
                 water_rhs: vec![0.0; sp.water_pattern.dimension()],
@@ -1275,6 +1291,7 @@ impl Twin {
             shape_version: 0,
             link_scale: Vec::new(),
             vaporised_kg_m3: vec![0.0; model.moisture.as_ref().map_or(0, |m| m.grid.volume_m3.len())],
+            shape_held: false,
         };
         let mut twin = Twin { model, state, work };
         twin.evaluate_current()
@@ -1660,15 +1677,21 @@ impl Twin {
                     let since = self.state.clock_s - self.state.mechanics_clock_s;
                     let held = self.state.look_ahead_holds_shape;
                     if !held && self.state.placed_at_s.is_some() && since >= interval * (1.0 - 1e-9) {
-                        if self.state.look_ahead_max_step_s.is_none() {
-                            self.update_mechanics()?;
-                        } else {
-                            // A look-ahead whose shrinkage fails to converge keeps its shape.
-                            let held = self.state.displacement_m.clone();
-                            if let Err(e) = self.update_mechanics() {
-                                tracing::debug!("look-ahead keeps its shape: {e}");
-                                self.state.displacement_m = held;
+                        // A shrinkage update that fails keeps the last equilibrium shape: heat and
+                        // water go on on it, and the next update starts from it. The live twin
+                        // counts it and reports itself degraded until an update converges.
+                        let look_ahead = self.state.look_ahead_max_step_s.is_some();
+                        match self.update_mechanics() {
+                            Ok(()) => self.state.shape_held = false,
+                            Err(e) => {
                                 self.state.mechanics_clock_s = self.state.clock_s;
+                                if look_ahead {
+                                    tracing::debug!("look-ahead keeps its shape: {e}");
+                                } else {
+                                    tracing::warn!("the product keeps its last equilibrium shape: {e}");
+                                    self.state.stats.mechanics_held += 1;
+                                    self.state.shape_held = true;
+                                }
                             }
                         }
                     }
@@ -1691,6 +1714,13 @@ impl Twin {
     }
 
     fn substep(&mut self, h: f64, inputs: &Inputs) -> Result<(), TwinError> {
+        #[cfg(test)]
+        if let Some(n) = self.work.fail_after_substeps.as_mut() {
+            if *n == 0 {
+                return Err(TwinError::InvalidInput("injected failure".into()));
+            }
+            *n -= 1;
+        }
         let s = &self.state;
         let ratio = if s.last_step_s > 0.0 { h / s.last_step_s } else { 1.0 };
         let weights = StepWeights::choose(self.model.scene.time.integrator, s.steps_since_restart, ratio);
@@ -1973,6 +2003,8 @@ impl Twin {
         let report = match report {
             Ok(r) => r,
             Err(e) => {
+                // Back to the last equilibrium (a failed continuation stops part-way).
+                s.displacement_m.copy_from_slice(&equilibrium);
                 self.work.solid_temperature_k = temperature_k;
                 self.work.solid_growth = growth;
                 self.work.solid_equilibrium = equilibrium;
@@ -2801,5 +2833,47 @@ fn scatter_water_face(
             work.values[r.at_t] += theta * r.weight * terms.jacobian[a][a];
             work.values[r.at_c] += theta * r.weight * terms.jacobian[a][3 + a];
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Goal: a call of [`Twin::step`] that fails after some of its substeps have been accepted
+    /// leaves the twin exactly as it was before the call (clock, unknowns, moments, ledger,
+    /// shape), counts the failure, and keeps the work done in its statistics.
+    #[test]
+    fn a_call_that_fails_part_way_is_undone() {
+        let scene: Scene = toml::from_str(include_str!("../twin-config/burger-f2.toml")).unwrap();
+        let mut twin = Twin::new(scene).unwrap();
+        twin.preheat_and_place().unwrap();
+        twin.step(30.0, &Inputs::default()).unwrap();
+        let before = twin.state().clone();
+        twin.work.fail_after_substeps = Some(3);
+        let err = twin.step(20.0, &Inputs::default()).unwrap_err();
+        assert!(matches!(err, TwinError::InvalidInput(_)), "{err}");
+        let after = twin.state();
+        assert_eq!(
+            after.stats.steps,
+            before.stats.steps + 3,
+            "three substeps were accepted first"
+        );
+        assert_eq!(after.stats.failed_steps, before.stats.failed_steps + 1);
+        assert_eq!(after.clock_s, before.clock_s);
+        assert_eq!(after.unknowns, before.unknowns);
+        assert_eq!(after.previous_unknowns, before.previous_unknowns);
+        assert_eq!(after.moment, before.moment);
+        assert_eq!(after.ledger, before.ledger);
+        assert_eq!(after.displacement_m, before.displacement_m);
+        assert_eq!(after.last_step_s, before.last_step_s);
+        // And it steps on as if the failed call had not happened.
+        twin.work.fail_after_substeps = None;
+        let mut fresh = twin.with_state(before).unwrap();
+        let (a, b) = (
+            twin.step(20.0, &Inputs::default()).unwrap(),
+            fresh.step(20.0, &Inputs::default()).unwrap(),
+        );
+        assert!((a.core_c - b.core_c).abs() < 1e-6, "{} against {}", a.core_c, b.core_c);
     }
 }

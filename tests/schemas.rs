@@ -137,6 +137,7 @@ fn every_payload_matches_its_schema() {
                 overruns: 0,
                 retried_steps: 3,
                 failed_steps: 1,
+                mechanics_held: 1,
                 real_time_factor: factor,
                 scene: "burger-f2".into(),
                 service: "7f3a".into(),
