@@ -19,6 +19,7 @@
 //! - The twin: [`scene`] (TOML scenes, validated once), [`twin`] (`Model`, `TwinState`,
 //!   `Twin::step`), [`column`] (the 1D tier's own solver: line elements, band LU),
 //!   [`simulate`] (offline runs, CSV), [`work_precision`] (tiers, the sweep, error budgets), [`bench`] (refinement studies and timing),
+//!   [`stability`] (the integrators' stable region: step × setpoint),
 //!   [`calibrate`] (fitting parameters to measured outcomes), [`analytical`] (closed-form
 //!   reference solutions).
 //! - Live: [`payload`] (the Zenoh topics' JSON and its validation), [`driver`] (one hob's twin
@@ -66,6 +67,7 @@ pub mod service;
 pub mod shrinkage;
 pub mod simulate;
 pub mod solver;
+pub mod stability;
 pub mod twin;
 pub mod whc;
 pub mod work_precision;

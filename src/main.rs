@@ -138,6 +138,33 @@ enum BenchKind {
     /// mesh with the shortest steps; writes the CSV and the SVG diagram and prints the Pareto
     /// front of each output.
     WorkPrecision(WorkPrecisionArgs),
+    /// Stability map: cooks a scene with each integrator at each largest step and pan setpoint,
+    /// counts the retried and failed steps and the held shapes, and measures the probes' error
+    /// against a reference at the same setpoint with far shorter steps (the table in
+    /// docs/stability.md).
+    Stability(StabilityArgs),
+}
+
+#[derive(clap::Args)]
+struct StabilityArgs {
+    #[arg(long, default_value = "twin-config/burger-f2.toml")]
+    scene: PathBuf,
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = vec![
+        Integrator::BackwardEuler, Integrator::Bdf2, Integrator::CrankNicolson,
+    ])]
+    integrators: Vec<Integrator>,
+    /// Largest steps (s).
+    #[arg(long, value_delimiter = ',', default_values_t = vec![0.5, 1.0, 2.5, 5.0, 10.0, 30.0])]
+    steps: Vec<f64>,
+    /// The hob's objective pan temperatures (°C).
+    #[arg(long, value_delimiter = ',', default_values_t = vec![140.0, 200.0, 250.0, 300.0])]
+    setpoints: Vec<f64>,
+    /// The reference's largest step is the shortest of `--steps` divided by this.
+    #[arg(long, default_value_t = 4.0)]
+    reference_refinement: f64,
+    /// Also write the map as Markdown here.
+    #[arg(long)]
+    markdown: Option<PathBuf>,
 }
 
 #[derive(clap::Args)]
@@ -522,6 +549,10 @@ fn main() -> Result<()> {
             ..
         } => run_work_precision(args),
         Command::Bench {
+            kind: Some(BenchKind::Stability(args)),
+            ..
+        } => run_stability(args),
+        Command::Bench {
             kind: None,
             scenes,
             factors,
@@ -532,6 +563,49 @@ fn main() -> Result<()> {
             refine,
         } => run_bench(scenes, factors, repeats, max_timed_s, markdown, integrators, refine),
     }
+}
+
+fn run_stability(args: StabilityArgs) -> Result<()> {
+    use hobtwin::stability;
+    anyhow::ensure!(
+        args.reference_refinement.is_finite() && args.reference_refinement >= 1.0,
+        "--reference-refinement must be at least 1 (got {})",
+        args.reference_refinement
+    );
+    for &v in &args.steps {
+        anyhow::ensure!(v.is_finite() && v > 0.0, "--steps takes positive seconds (got {v})");
+    }
+    let scene = Scene::load(&args.scene)?;
+    anyhow::ensure!(
+        scene.hob.is_some() || args.setpoints.len() <= 1,
+        "scene '{}' has no hob: its pan temperature is prescribed, there is no setpoint to vary",
+        scene.name
+    );
+    let grid = stability::StabilityGrid {
+        integrators: args.integrators,
+        max_steps_s: args.steps,
+        setpoints_c: args.setpoints,
+        reference_refinement: args.reference_refinement,
+    };
+    eprintln!(
+        "stability map of {}: {} integrators × {} steps × {} setpoints",
+        scene.name,
+        grid.integrators.len(),
+        grid.max_steps_s.len(),
+        grid.setpoints_c.len()
+    );
+    let points = stability::map(&scene, &grid, |line| eprintln!("{line}"))?;
+    let table = stability::markdown(&points, &grid);
+    println!("{table}");
+    let clean = points.iter().filter(|p| p.clean()).count();
+    println!(
+        "{clean} of {} runs ran to the end with no failed step and no shape held",
+        points.len()
+    );
+    if let Some(path) = args.markdown {
+        std::fs::write(&path, &table).with_context(|| format!("writing {}", path.display()))?;
+    }
+    Ok(())
 }
 
 fn run_work_precision(args: WorkPrecisionArgs) -> Result<()> {

@@ -214,24 +214,27 @@ pub fn sweep(scene: &Scene, config: &SweepConfig, mut log: impl FnMut(&str)) -> 
             .refined_in(Refinement::Mesh, mesh_factor)
             .refined_in(Refinement::Time, time_factor);
         reference_scene.output_interval_s = 1.0;
-        match simulate(&reference_scene, |_| {}) {
-            Ok(r) => break r,
-            Err(e) => {
-                let next = if time_factor > 1.0 {
-                    Some((mesh_factor, time_factor / 2.0))
-                } else if mesh_factor - 0.5 > finest_mesh {
-                    Some((mesh_factor - 0.5, config.reference_time_factor))
-                } else {
-                    None
-                };
-                let Some((m, t)) = next else { return Err(e) };
-                log(&format!(
-                    "{}: reference at mesh ×{mesh_factor}, steps ÷{time_factor} failed ({e}); trying mesh ×{m}, steps ÷{t}",
-                    scene.name
-                ));
-                (mesh_factor, time_factor) = (m, t);
-            }
-        }
+        let next = if time_factor > 1.0 {
+            Some((mesh_factor, time_factor / 2.0))
+        } else if mesh_factor - 0.5 > finest_mesh {
+            Some((mesh_factor - 0.5, config.reference_time_factor))
+        } else {
+            None
+        };
+        // A run whose shrinkage held its shape (a mechanics update failed) is no reference while
+        // a coarser one may do without.
+        let why = match simulate(&reference_scene, |_| {}) {
+            Ok(r) if r.solver.mechanics_held == 0 || next.is_none() => break r,
+            Ok(r) => format!("its shrinkage held its shape at {} updates", r.solver.mechanics_held),
+            Err(e) if next.is_none() => return Err(e),
+            Err(e) => format!("failed ({e})"),
+        };
+        let (m, t) = next.expect("a next refinement to try");
+        log(&format!(
+            "{}: reference at mesh ×{mesh_factor}, steps ÷{time_factor}: {why}; trying mesh ×{m}, steps ÷{t}",
+            scene.name
+        ));
+        (mesh_factor, time_factor) = (m, t);
     };
     log(&format!(
         "{}: reference (full, mesh ×{}, steps ÷{}): {} unknowns, {} steps, {:.1} s",

@@ -391,3 +391,47 @@ fn a_pan_thermocouple_that_jumps_rattles_drops_out_sticks_and_spikes() {
         });
     }
 }
+
+/// Goal: the stability map (`bench stability`) measures every cell: each run of the grid ends,
+/// or says why not, and its error against the short-step reference is finite and, for backward
+/// Euler (first order), grows with the step.
+#[test]
+fn the_stability_map_measures_every_cell() {
+    use hobtwin::scene::Integrator;
+    use hobtwin::stability::{map, markdown, StabilityGrid};
+    let scene = common::shipped("burger-f2-heat-only.toml");
+    let grid = StabilityGrid {
+        integrators: vec![Integrator::BackwardEuler, Integrator::Bdf2],
+        max_steps_s: vec![1.0, 5.0],
+        setpoints_c: vec![140.0, 250.0],
+        reference_refinement: 4.0,
+    };
+    let points = map(&scene, &grid, |line| println!("{line}")).unwrap();
+    assert_eq!(points.len(), 8);
+    for p in &points {
+        assert!(p.clean(), "{p:?}");
+        assert!(p.error_c.iter().all(|e| e.is_finite()), "{p:?}");
+    }
+    for sp in [140.0, 250.0] {
+        let error = |step: f64| {
+            points
+                .iter()
+                .find(|p| p.integrator == Integrator::BackwardEuler && p.max_step_s == step && p.setpoint_c == sp)
+                .unwrap()
+                .error_c[0]
+        };
+        assert!(
+            error(5.0) > 2.0 * error(1.0),
+            "backward Euler at {sp} °C: {} vs {}",
+            error(5.0),
+            error(1.0)
+        );
+    }
+    let table = markdown(&points, &grid);
+    println!("{table}");
+    assert_eq!(
+        table.lines().count(),
+        2 + 4,
+        "a header, a rule and a row per integrator and step"
+    );
+}
