@@ -56,6 +56,16 @@ pub enum TwinError {
         body: Body,
         det_jacobian: f64,
     },
+    #[error(
+        "water went negative at t = {clock_s:.3} s after switch-on (step {step_s:.3e} s): {water_kg_m3:.3e} kg/m³ \
+         at {location}"
+    )]
+    NegativeWater {
+        clock_s: f64,
+        step_s: f64,
+        water_kg_m3: f64,
+        location: String,
+    },
     #[error("linear solve failed at t = {clock_s:.3} s: {source}")]
     Solver { clock_s: f64, source: SolverError },
     #[error("shrinkage mechanics failed at t = {clock_s:.3} s: {source}")]
@@ -207,6 +217,10 @@ const LOOK_AHEAD_MECHANICS_INTERVAL_S: f64 = 60.0;
 
 /// Iterations a step may take on an earlier step's factorisation before it factorises its own.
 const MAX_STALE_ITERATIONS: usize = 6;
+
+/// A backward-Euler step is refused (and retried shorter) where it leaves water below zero by more
+/// than this many water Newton tolerances: an accepted iterate may be off by about one.
+const NEGATIVE_WATER_TOLERANCES: f64 = 10.0;
 
 /// Water below this (kg/m³) after a multistep step triggers a backward-Euler redo.
 const POSITIVITY_TOLERANCE_KG_M3: f64 = 1e-9;
@@ -1697,7 +1711,7 @@ impl Twin {
                     }
                 }
                 // A step Newton cannot converge is retried 4× shorter, down to a floor.
-                Err(TwinError::NotConverged { .. }) if h > MIN_RETRY_STEP_S => {
+                Err(TwinError::NotConverged { .. } | TwinError::NegativeWater { .. }) if h > MIN_RETRY_STEP_S => {
                     self.state.stats.retried_steps += 1;
                     self.state.next_step_s = h / 4.0;
                     tracing::debug!(
@@ -1893,6 +1907,26 @@ impl Twin {
         if !is_backward_euler && temps[nodes..].iter().any(|&c| c < -POSITIVITY_TOLERANCE_KG_M3) {
             self.work.candidate = temps;
             return Ok(false);
+        }
+        // Backward Euler keeps the water positive only to what the Newton tolerance leaves where
+        // the sinks are stiff (a hot, wet contact); a step that takes it further below zero is
+        // refused and retried shorter, never accepted (docs/stability.md).
+        if let Some(m) = &model.moisture {
+            let (k, &c) = temps[nodes..]
+                .iter()
+                .enumerate()
+                .min_by(|a, b| a.1.total_cmp(b.1))
+                .expect("water unknowns with moisture");
+            if c < -NEGATIVE_WATER_TOLERANCES * m.tolerance_kg_m3 {
+                let location = model.describe_unknown(nodes + k);
+                self.work.candidate = temps;
+                return Err(TwinError::NegativeWater {
+                    clock_s: s.clock_s + h,
+                    step_s: h,
+                    water_kg_m3: c,
+                    location,
+                });
+            }
         }
 
         // Accept the step.
