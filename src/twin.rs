@@ -2539,7 +2539,11 @@ fn assemble(
                 let terms = water_outflow_face(&coords, &t_f, &w_f, m.law.latent_heat_j_kg, false, |t, c| {
                     let (ceq, dceq, _) = m.law.equilibrium(t);
                     let (r, dr) = smooth_ramp(c - ceq, DRIP_SMOOTHING_KG_M3);
-                    (kd * r, -kd * dr * dceq, kd * dr)
+                    // Times the availability s(c), as every other sink: where the WHC of a hot
+                    // face falls to zero the ramp alone drained a dried node below zero (found by
+                    // the random-scene property test, docs/stability.md).
+                    let (a, da) = m.law.availability(c);
+                    (kd * r * a, -kd * dr * dceq * a, kd * (dr * a + r * da))
                 });
                 scatter_water_face(work, m, &face.nodes, mesh.product_nodes.start, &terms, theta);
                 rates.drip_kg_s += terms.mass_kg_s;

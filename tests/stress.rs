@@ -440,8 +440,6 @@ fn the_stability_map_measures_every_cell() {
 /// their first 120 s on the pan. Deterministic (a fixed seed) so that CI is repeatable;
 /// `PROPTEST_CASES=500 cargo test --release --test stress random_scenes` runs a longer search.
 #[test]
-#[ignore = "its first case finds water going negative at a dried contact edge (docs/stability.md, \
-            Findings): run with --ignored once that is fixed"]
 fn random_scenes_within_the_documented_ranges_keep_every_invariant() {
     use proptest::strategy::{Strategy, ValueTree};
     use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
