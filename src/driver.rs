@@ -27,6 +27,9 @@ pub const MAX_INPUT_GAP_S: f64 = 3600.0;
 /// At most this many inputs wait for one hob between two steps; more are refused.
 pub const MAX_QUEUED_INPUTS: usize = 100_000;
 
+/// Reasons of refused inputs kept (and logged) per hob between two steps; the rest are counted.
+pub const KEPT_REJECTIONS: usize = 16;
+
 /// The input topics of a hob, `hob/{id}/<suffix>`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum InputTopic {
@@ -97,7 +100,11 @@ pub enum HobInput {
 #[derive(Debug, Default)]
 pub struct HobInbox {
     pub inputs: Vec<HobInput>,
-    /// `"{key}: {reason}"` of each refused input.
+    /// Inputs refused since the last [`HobInbox::take`].
+    pub rejected: u64,
+    /// `"{key}: {reason}"` of the latest refused inputs, at most [`KEPT_REJECTIONS`]: a flood of
+    /// bad messages is counted in full, but neither its reasons nor its log lines grow without
+    /// bound.
     pub rejections: Vec<String>,
     pub last_input: Option<Instant>,
     pan_clock: SourceClock,
@@ -109,7 +116,12 @@ impl HobInbox {
     pub fn file(&mut self, topic: InputTopic, key: &str, bytes: &[u8]) {
         self.last_input = Some(Instant::now());
         if let Err(reason) = self.try_file(topic, bytes) {
-            tracing::warn!(key, %reason, "input rejected");
+            self.rejected += 1;
+            if self.rejections.len() < KEPT_REJECTIONS {
+                tracing::warn!(key, %reason, "input rejected");
+            } else {
+                self.rejections.remove(0);
+            }
             self.rejections.push(format!("{key}: {reason}"));
         }
     }
@@ -153,10 +165,21 @@ impl HobInbox {
         Ok(())
     }
 
+    /// Appends what arrived after this (from a later [`HobInbox::take`]).
+    pub fn absorb(&mut self, later: HobInbox) {
+        self.inputs.extend(later.inputs);
+        self.rejected += later.rejected;
+        self.rejections.extend(later.rejections);
+        let excess = self.rejections.len().saturating_sub(KEPT_REJECTIONS);
+        self.rejections.drain(..excess);
+        self.last_input = later.last_input.or(self.last_input);
+    }
+
     /// Takes what arrived, keeping the source clocks.
     pub fn take(&mut self) -> HobInbox {
         HobInbox {
             inputs: std::mem::take(&mut self.inputs),
+            rejected: std::mem::take(&mut self.rejected),
             rejections: std::mem::take(&mut self.rejections),
             last_input: self.last_input.take(),
             ..HobInbox::default()
@@ -324,45 +347,70 @@ impl HobDriver {
     /// the steps taken.
     pub fn apply(&mut self, inputs: Vec<HobInput>, ctx: &DriverContext) -> Vec<DriverStep> {
         let mut steps = Vec::new();
-        self.forecast_interval_s = ctx.forecast_interval_s;
         for input in inputs {
-            match input {
-                HobInput::Pan {
-                    temperature_c,
-                    source_time_s,
-                } => {
-                    if ctx.input == InputChoice::Power {
-                        continue;
-                    }
-                    if self.mode == InputMode::MeasuredPan && self.twin.is_some() {
-                        self.drive(source_time_s, temperature_c, ctx, &mut steps);
-                    } else {
-                        self.pan = Some((temperature_c, source_time_s));
-                    }
-                }
-                HobInput::Power { power_w, source_time_s } => {
-                    if ctx.input == InputChoice::Pan {
-                        continue;
-                    }
-                    let power_driven = match ctx.input {
-                        InputChoice::Auto => self.pan.is_none(),
-                        _ => true,
-                    };
-                    if self.twin.is_none() && power_driven && self.failed.is_none() {
-                        // A hob that publishes power but no pan temperature: its pan is
-                        // simulated from switch-on.
-                        self.start_power_twin(source_time_s, ctx);
-                    }
-                    if self.mode == InputMode::MeasuredPower && self.twin.is_some() {
-                        self.drive(source_time_s, power_w, ctx, &mut steps);
-                    } else {
-                        self.power = Some((power_w, source_time_s));
-                    }
-                }
-                HobInput::Event(event) => self.event(event, ctx, &mut steps),
-            }
+            self.apply_one(input, ctx, &mut steps);
         }
         steps
+    }
+
+    /// [`HobDriver::apply`] until `deadline` (checked after each input): the inputs not reached
+    /// are returned in order, to be applied next time. A hob whose clock races ahead of the wall
+    /// (a flood of samples spanning hours) then lags, and says so, instead of stalling the twins
+    /// beside it.
+    pub fn apply_until(
+        &mut self,
+        inputs: Vec<HobInput>,
+        ctx: &DriverContext,
+        deadline: std::time::Instant,
+    ) -> (Vec<DriverStep>, Vec<HobInput>) {
+        let mut steps = Vec::new();
+        let mut inputs = inputs.into_iter();
+        for input in inputs.by_ref() {
+            self.apply_one(input, ctx, &mut steps);
+            if std::time::Instant::now() >= deadline {
+                break;
+            }
+        }
+        (steps, inputs.collect())
+    }
+
+    fn apply_one(&mut self, input: HobInput, ctx: &DriverContext, steps: &mut Vec<DriverStep>) {
+        self.forecast_interval_s = ctx.forecast_interval_s;
+        match input {
+            HobInput::Pan {
+                temperature_c,
+                source_time_s,
+            } => {
+                if ctx.input == InputChoice::Power {
+                    return;
+                }
+                if self.mode == InputMode::MeasuredPan && self.twin.is_some() {
+                    self.drive(source_time_s, temperature_c, ctx, steps);
+                } else {
+                    self.pan = Some((temperature_c, source_time_s));
+                }
+            }
+            HobInput::Power { power_w, source_time_s } => {
+                if ctx.input == InputChoice::Pan {
+                    return;
+                }
+                let power_driven = match ctx.input {
+                    InputChoice::Auto => self.pan.is_none(),
+                    _ => true,
+                };
+                if self.twin.is_none() && power_driven && self.failed.is_none() {
+                    // A hob that publishes power but no pan temperature: its pan is
+                    // simulated from switch-on.
+                    self.start_power_twin(source_time_s, ctx);
+                }
+                if self.mode == InputMode::MeasuredPower && self.twin.is_some() {
+                    self.drive(source_time_s, power_w, ctx, steps);
+                } else {
+                    self.power = Some((power_w, source_time_s));
+                }
+            }
+            HobInput::Event(event) => self.event(event, ctx, steps),
+        }
     }
 
     fn start_power_twin(&mut self, at_s: f64, ctx: &DriverContext) {

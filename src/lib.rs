@@ -30,6 +30,7 @@
 //!   [`doneness`] (cold spot, percent to target, the least-treated point's log reduction, the
 //!   state, and the forecast: forked look-aheads with a range, the rest and the removal time).
 //!   Flipping and resting are events of the [`twin`] (`Twin::flip_product`, `Twin::remove_product`).
+//! - Robustness: [`fuzzing`] (the fuzz targets' entry points and seeds; `fuzz/` runs them).
 //! - Sessions: [`recording`] (MCAP writer thread, Zenoh recorder, damage-tolerant reader),
 //!   [`replay`] (MCAP → Zenoh in log-time order with playback controls).
 
@@ -47,9 +48,11 @@ pub mod convection;
 pub mod doneness;
 pub mod driver;
 pub mod element;
+#[cfg(feature = "service")]
 pub mod emulator;
 pub mod energy;
 pub mod evaporation;
+pub mod fuzzing;
 pub mod heat;
 pub mod hob;
 pub mod hyperelastic;
@@ -61,8 +64,10 @@ pub mod moisture;
 pub mod payload;
 pub mod quadrature;
 pub mod recording;
+#[cfg(feature = "service")]
 pub mod replay;
 pub mod scene;
+#[cfg(feature = "service")]
 pub mod service;
 pub mod shrinkage;
 pub mod simulate;

@@ -376,6 +376,14 @@ struct ServeArgs {
     /// `doneness.forecast_interval_s`, 5 s; about 0.3 s of one core each); 0: none.
     #[arg(long)]
     forecast_interval: Option<f64>,
+    /// Serve at most this many hobs at once; a new hob beyond it gets a `refused` status.
+    #[arg(long, default_value_t = 1000)]
+    max_hobs: usize,
+    /// Refuse new hobs while the twins served are expected to take more than this fraction of
+    /// each step's wall time, and shed the newest twins when steps keep overrunning; `inf` turns
+    /// both off.
+    #[arg(long, default_value_t = 0.7)]
+    admit_below_load: f64,
 }
 
 #[derive(clap::Args)]
@@ -1011,6 +1019,8 @@ async fn run_serve(args: ServeArgs) -> Result<()> {
         speed: args.speed,
         stale_after_s: args.stale_after,
         idle_timeout_s: 600.0,
+        max_hobs: args.max_hobs,
+        admit_below_load: args.admit_below_load,
         input: args.input,
         forecast_interval_s: args.forecast_interval,
     };
@@ -1160,6 +1170,9 @@ async fn run_demo(args: DemoArgs) -> Result<()> {
         speed: args.speed,
         stale_after_s: 5.0,
         idle_timeout_s: 600.0,
+        // One hob: nothing to refuse or shed.
+        max_hobs: 1,
+        admit_below_load: f64::INFINITY,
         input: hobtwin::service::InputChoice::Auto,
         // A forecast (about 0.25 s of one core) every 2 s of wall time at the demo's speed.
         forecast_interval_s: Some((2.0 * args.speed).max(5.0)),
@@ -1345,6 +1358,9 @@ async fn run_bench_live(args: BenchLiveArgs) -> Result<()> {
             speed: 1.0,
             stale_after_s: 5.0,
             idle_timeout_s: 600.0,
+            // The capacity itself is measured: nothing refused or shed.
+            max_hobs: usize::MAX,
+            admit_below_load: f64::INFINITY,
             input: hobtwin::service::InputChoice::Auto,
             // The stepping capacity; a forecast costs about 0.3 s of one core per hob
             // (`bench-forecast`).

@@ -11,7 +11,6 @@
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{mpsc, Arc};
 use std::time::{Duration, Instant, SystemTime};
 
@@ -744,6 +743,7 @@ fn parse_unchecked(bytes: &[u8]) -> Result<Recording, String> {
 // ---------------------------------------------------------------------------------------------
 // Recording from Zenoh
 
+#[cfg(feature = "service")]
 /// How [`record`] runs.
 #[derive(Debug, Clone)]
 pub struct RecordConfig {
@@ -753,6 +753,7 @@ pub struct RecordConfig {
     pub writer: WriterOptions,
 }
 
+#[cfg(feature = "service")]
 /// What a recording did.
 #[derive(Debug, Clone, Default, Serialize)]
 pub struct RecordReport {
@@ -761,6 +762,7 @@ pub struct RecordReport {
     pub written: WriteReport,
 }
 
+#[cfg(feature = "service")]
 /// Records the samples of `config.keys` on `session` into `config.out` until `shutdown`
 /// completes, then closes the file.
 pub async fn record(
@@ -783,6 +785,7 @@ pub async fn record(
             ..config.writer.clone()
         },
     )?;
+    use std::sync::atomic::{AtomicU64, Ordering};
     let received = Arc::new(AtomicU64::new(0));
     let mut subscribers = Vec::new();
     for key in &config.keys {
@@ -818,6 +821,7 @@ pub async fn record(
     })
 }
 
+#[cfg(feature = "service")]
 /// The zenoh version this binary was built with.
 pub fn zenoh_version() -> String {
     zenoh::GIT_VERSION.to_string()

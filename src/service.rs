@@ -25,8 +25,10 @@ use zenoh::query::Query;
 use zenoh::Session;
 
 pub use crate::driver::{measured_pan_scene, InputChoice};
-use crate::driver::{DriverContext, DriverStep, HobDriver, HobInbox, HobInput, InputMode, InputTopic, ModelCache};
-use crate::payload::{CoreTemperature, Moisture, Shrinkage, WeightLoss};
+use crate::driver::{
+    DriverContext, DriverStep, HobDriver, HobInbox, HobInput, InputMode, InputTopic, ModelCache, MAX_QUEUED_INPUTS,
+};
+use crate::payload::{CoreTemperature, EventKind, Moisture, Shrinkage, WeightLoss};
 use crate::scene::Scene;
 use crate::twin::{NodeSample, Outputs};
 
@@ -48,6 +50,13 @@ pub struct ServeConfig {
     pub stale_after_s: f64,
     /// A hob with no input for this long (wall s) is dropped.
     pub idle_timeout_s: f64,
+    /// The most hobs this process serves at once; a new hob beyond it is refused with a status.
+    /// Fewer are taken while the twins it carries fill the step period (see [`Admission`]).
+    pub max_hobs: usize,
+    /// New hobs are refused while the twins carried are expected to take more than this
+    /// fraction of the step period, and a service that keeps overrunning sheds twins down to it
+    /// (0.7 by default); infinity turns both off (the capacity benchmark does).
+    pub admit_below_load: f64,
     /// What drives the twins: chosen per hob from what arrives, or fixed.
     pub input: InputChoice,
     /// Doneness forecasts every this many seconds of a hob's time; `None`: the scene's
@@ -68,6 +77,12 @@ pub struct ServeReport {
     pub overruns: u64,
     pub hobs_served: usize,
     pub rejected_inputs: u64,
+    /// Hobs refused for want of room (each time one was refused), and twins shed because the
+    /// service could not keep real time with them.
+    pub refused_hobs: u64,
+    pub shed_hobs: u64,
+    /// Inputs of refused hobs, not applied to any twin.
+    pub dropped_inputs: u64,
     /// Wall time of each step: taking the inputs, solving every twin, publishing (s).
     pub step_wall_s: Vec<f64>,
 }
@@ -81,7 +96,10 @@ pub struct Status {
     /// (its last step failed even on shorter steps: the twin holds its last good state and tries
     /// again with the next sample, `last_rejection` says why; or its last shrinkage update failed
     /// and the product holds its last equilibrium shape), `failed` (it cannot go on until the
-    /// next `placed` or `reset`).
+    /// next `placed` or `reset`), `refused` (this process does not serve the hob: it was at its
+    /// `max_hobs`, or its twins filled the step period, or it shed the twin to keep real time;
+    /// `last_rejection` says which, and the hob is taken on again at its next `placed` event
+    /// when there is room).
     pub health: String,
     /// Time since the product was placed (s); absent before.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -101,12 +119,22 @@ pub struct Status {
     /// Shrinkage updates that failed, after which the product kept its last equilibrium shape.
     #[serde(default)]
     pub mechanics_held: u64,
+    /// Inputs that arrived faster than the twin could take them in its share of a step, waiting
+    /// in order for the next steps (a hob whose clock races ahead of the wall).
+    #[serde(default)]
+    pub queued_inputs: u64,
     /// Simulated seconds the last step advanced per wall second it took to solve: the headroom
-    /// over real time (null before the first step).
+    /// over real time (null before the first step, and for a refused hob).
+    #[serde(deserialize_with = "nan_if_null")]
     pub real_time_factor: f64,
     pub scene: String,
     /// The serving process's Zenoh session id: one per twin, so a fleet can tell who serves a hob.
     pub service: String,
+}
+
+/// A number published as null when it is not a number (serde_json's way) reads back as NaN.
+fn nan_if_null<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(<Option<f64> as serde::Deserialize>::deserialize(d)?.unwrap_or(f64::NAN))
 }
 
 type Inbox = Arc<Mutex<HashMap<String, HobInbox>>>;
@@ -121,6 +149,187 @@ struct HobTwin {
     fresh: Option<DriverStep>,
     _alive: Option<LivelinessToken>,
     last_input: Instant,
+    /// Order of admission: the newest twins are shed first.
+    admitted: u64,
+    /// Inputs that arrived but were not applied within the hob's share of a step, in order.
+    backlog: Vec<HobInput>,
+}
+
+/// A hob's inputs are applied for at most this fraction of the step period per step; the rest
+/// wait for the next step (see [`HobDriver::apply_until`]).
+const HOB_SHARE_OF_PERIOD: f64 = 0.5;
+
+/// Shed twins once this many steps in a row took longer than the period (and the twins'
+/// measured cost explains it). Each overrun makes the next step longer (it takes the skipped
+/// time), so waiting longer only digs deeper.
+const SHED_AFTER_STEPS: u32 = 2;
+/// A refused hob's status is published when it is refused, then this often while it publishes
+/// (wall s).
+const REFUSED_STATUS_EVERY_S: f64 = 5.0;
+
+/// New twins taken on in the first step; after each step, twice as many if it used less than
+/// half of its budget, half as many if it overran it.
+const FIRST_ADMISSIONS_PER_STEP: usize = 16;
+const MAX_ADMISSIONS_PER_STEP: usize = 4096;
+/// A new hob waits at most this long (wall s) to be taken on, its inputs held; then it is refused.
+const PENDING_LIMIT_S: f64 = 5.0;
+
+/// A new hob waiting for its turn to be taken on, its inputs held in order.
+struct Pending {
+    inbox: HobInbox,
+    since: Instant,
+    order: u64,
+}
+
+/// A hob the service does not serve, and why.
+struct Refused {
+    reason: String,
+    dropped_inputs: u64,
+    last_input: Instant,
+    announced: Option<Instant>,
+}
+
+/// Which hobs the service takes on, and which it sheds: it keeps real time for the twins it can
+/// carry and tells the rest, on their status topic, why it does not serve them.
+///
+/// A new hob is refused when `max_hobs` twins run, or when the twins carried, at the measured
+/// cost of a twin per step, would fill more than `admit_below_load` of the period. New twins are
+/// taken on a few per step (the graded start of a just-placed product costs as much as several
+/// later steps, and a twin that waited catches up from its placement); the others wait, their
+/// inputs held, up to [`PENDING_LIMIT_S`], then are refused. How many a step is set by the last
+/// step's wall time: doubled while it used less than half the budget, halved when it overran. A burst of placements therefore
+/// never makes the service fall behind by seconds, which it would then have to catch up with
+/// every twin. When steps still overrun [`SHED_AFTER_STEPS`] times in a row, and the twins'
+/// measured cost explains it, the newest twins are shed until the rest are expected to fill that
+/// fraction.
+struct Admission {
+    max_hobs: usize,
+    admit_below_load: f64,
+    period_s: f64,
+    /// Wall seconds a carried twin costs per step (a running mean); unknown before the first.
+    cost_per_twin_s: Option<f64>,
+    overloaded_steps: u32,
+    refused: BTreeMap<String, Refused>,
+    pending: BTreeMap<String, Pending>,
+    /// New twins that may be taken on in a step.
+    admissions_per_step: usize,
+    admitted: u64,
+    admitted_this_step: usize,
+    arrivals: u64,
+}
+
+impl Admission {
+    fn new(max_hobs: usize, admit_below_load: f64, period_s: f64) -> Admission {
+        Admission {
+            max_hobs,
+            admit_below_load,
+            period_s,
+            cost_per_twin_s: None,
+            overloaded_steps: 0,
+            refused: BTreeMap::new(),
+            pending: BTreeMap::new(),
+            admissions_per_step: FIRST_ADMISSIONS_PER_STEP,
+            admitted: 0,
+            admitted_this_step: 0,
+            arrivals: 0,
+        }
+    }
+
+    /// Whether another new twin may be taken on in this step, beside `carried`.
+    fn may_take_on_now(&self) -> bool {
+        !self.admit_below_load.is_finite() || self.admitted_this_step < self.admissions_per_step
+    }
+
+    /// Whether one more hob fits beside `carried` twins; else why not.
+    fn room(&self, carried: usize) -> Result<(), String> {
+        if carried >= self.max_hobs {
+            return Err(format!(
+                "refused: this service carries at most {} twins (max_hobs) and all are in use",
+                self.max_hobs
+            ));
+        }
+        // The first twin is always taken on: with none running, nothing is kept in real time by
+        // refusing it.
+        if let (Some(cost), true) = (self.cost_per_twin_s, carried > 0) {
+            let load = (carried + 1) as f64 * cost / self.period_s;
+            if load > self.admit_below_load {
+                return Err(format!(
+                    "refused: the {carried} twins this service carries take {:.0} % of each {:.3} s step \
+                     ({:.1} ms each); one more would leave no headroom for real time",
+                    100.0 * carried as f64 * cost / self.period_s,
+                    self.period_s,
+                    1e3 * cost
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    fn refuse(&mut self, id: &str, reason: String, dropped: u64, last_input: Instant) {
+        tracing::warn!(hob = id, %reason, "hob not served");
+        self.refused.insert(
+            id.to_string(),
+            Refused {
+                reason,
+                dropped_inputs: dropped,
+                last_input,
+                announced: None,
+            },
+        );
+    }
+
+    /// Learns the cost of a step of `periods` step periods (more than 1 after an overrun) that
+    /// took `wall_s` for `carried` twins, `solve_s` of it in the drivers (each driver's time in
+    /// `apply_times_s`, on two threads); returns how many of the newest twins to shed: none
+    /// unless steps keep overrunning and the twins' measured cost exceeds the period.
+    fn after_step(
+        &mut self,
+        wall_s: f64,
+        solve_s: f64,
+        mut apply_times_s: Vec<f64>,
+        carried: usize,
+        periods: f64,
+    ) -> usize {
+        let budget_s = self.admit_below_load * self.period_s;
+        if wall_s < 0.5 * budget_s {
+            self.admissions_per_step = (2 * self.admissions_per_step).min(MAX_ADMISSIONS_PER_STEP);
+        } else if wall_s > budget_s {
+            self.admissions_per_step = (self.admissions_per_step / 2).max(1);
+        }
+        if carried > 0 && !apply_times_s.is_empty() {
+            // The median driver, so that one twin's model build is not taken for every twin's
+            // cost; plus each twin's share of publishing. Per period: a step after an overrun
+            // catches up several periods at once, which costs more but is not the steady load.
+            apply_times_s.sort_unstable_by(f64::total_cmp);
+            let median = apply_times_s[apply_times_s.len() / 2];
+            let cost = (0.5 * median + (wall_s - solve_s).max(0.0) / carried as f64) / periods.max(1.0);
+            self.cost_per_twin_s = Some(match self.cost_per_twin_s {
+                Some(old) => 0.7 * old + 0.3 * cost,
+                None => cost,
+            });
+        }
+        if wall_s > self.period_s {
+            self.overloaded_steps += 1;
+        } else {
+            self.overloaded_steps = 0;
+        }
+        if self.overloaded_steps < SHED_AFTER_STEPS || carried == 0 || !self.admit_below_load.is_finite() {
+            return 0;
+        }
+        let cost = self.cost_per_twin_s.unwrap_or(wall_s / carried as f64);
+        if carried as f64 * cost <= self.period_s {
+            // Overruns the twins' steady cost does not explain (a burst of admissions, a busy
+            // machine): they pass, and shedding would not help.
+            return 0;
+        }
+        self.overloaded_steps = 0;
+        // The last twin is never shed: a service that cannot carry one gains nothing by it. At
+        // most half at a time: just-placed products cost more for their first seconds (the
+        // graded start), so the measured cost overstates the steady one after a burst of
+        // placements; the next overruns shed more if it was not enough.
+        let keep = ((self.admit_below_load * self.period_s / cost).floor() as usize).max(1);
+        carried.saturating_sub(keep).min(carried / 2)
+    }
 }
 
 /// Subscribes to one input topic of the served hobs and files what arrives. The callback runs on
@@ -202,6 +411,15 @@ pub async fn run(
         config.speed
     );
     anyhow::ensure!(
+        config.max_hobs > 0,
+        "max_hobs must be at least 1 (got 0: the service would refuse every hob)"
+    );
+    anyhow::ensure!(
+        config.admit_below_load > 0.0,
+        "admit_below_load must be a positive fraction of the step period (got {})",
+        config.admit_below_load
+    );
+    anyhow::ensure!(
         config.scenes.contains_key(&config.default_scene),
         "the default scene '{}' is not among the loaded scenes",
         config.default_scene
@@ -242,6 +460,7 @@ pub async fn run(
     let mut ticker = tokio::time::interval_at(tokio::time::Instant::now() + period, period);
     ticker.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
     let mut done_ticks: u64 = 0;
+    let mut admission = Admission::new(config.max_hobs, config.admit_below_load, period.as_secs_f64());
     tokio::pin!(shutdown);
     loop {
         tokio::select! {
@@ -261,15 +480,24 @@ pub async fn run(
                 let dt = ticks as f64 * config.step_s;
                 let now_s = service_time(start, &config);
                 let began = Instant::now();
-                let arrived = take_inbox(&config, session, &inbox, &mut twins, &mut report, now_s).await;
-                report.rejected_inputs += step_all(&mut twins, arrived, &context).await;
+                let arrived = take_inbox(&config, session, &inbox, &mut twins, &mut admission, &mut report, now_s).await;
+                let (refused, apply_times_s) = step_all(&mut twins, arrived, &context, period.as_secs_f64()).await;
+                report.rejected_inputs += refused;
                 report.steps += 1;
                 // Simulated time per wall time spent solving: the headroom over real time.
                 let solve_s = began.elapsed().as_secs_f64();
                 let factor = if solve_s > 0.0 { dt / solve_s } else { f64::INFINITY };
                 publish_all(&config, session, &mut twins, now_s, report.overruns, factor).await;
-                report.step_wall_s.push(began.elapsed().as_secs_f64());
+                let wall_s = began.elapsed().as_secs_f64();
+                report.step_wall_s.push(wall_s);
+                let shed = admission.after_step(wall_s, solve_s, apply_times_s, twins.len(), ticks as f64);
+                if shed > 0 {
+                    shed_newest(&mut twins, &mut admission, shed, wall_s);
+                    report.shed_hobs += shed as u64;
+                }
+                publish_refused(&config, session, &mut admission, now_s, report.overruns).await;
                 twins.retain(|_, h| !h.driver.removed && h.last_input.elapsed().as_secs_f64() < config.idle_timeout_s);
+                admission.refused.retain(|_, r| r.last_input.elapsed().as_secs_f64() < config.idle_timeout_s);
                 report.hobs_served = report.hobs_served.max(twins.len());
             }
         }
@@ -300,17 +528,109 @@ async fn take_inbox(
     session: &Session,
     inbox: &Inbox,
     twins: &mut BTreeMap<String, HobTwin>,
+    admission: &mut Admission,
     report: &mut ServeReport,
     now_s: f64,
 ) -> Vec<(String, Vec<HobInput>)> {
-    let drained: Vec<(String, HobInbox)> = {
+    let drained: HashMap<String, HobInbox> = {
         let mut inbox = inbox.lock().expect("inbox lock");
-        inbox.iter_mut().map(|(id, h)| (id.clone(), h.take())).collect()
+        inbox
+            .iter_mut()
+            .map(|(id, h)| (id.clone(), h.take()))
+            .filter(|(_, h)| h.last_input.is_some())
+            .collect()
     };
+    // Hobs waiting to be taken on go first, oldest first, with what arrived for them since.
+    let mut drained = drained;
+    let mut waiting: Vec<(u64, String)> = admission.pending.iter().map(|(id, p)| (p.order, id.clone())).collect();
+    waiting.sort_unstable();
+    let mut candidates: Vec<(String, Pending)> = Vec::new();
+    for (_, id) in waiting {
+        let Some(mut pending) = admission.pending.remove(&id) else {
+            continue;
+        };
+        if let Some(later) = drained.remove(&id) {
+            pending.inbox.absorb(later);
+        }
+        candidates.push((id, pending));
+    }
+    let now = Instant::now();
+    for (id, inbox) in drained {
+        admission.arrivals += 1;
+        let order = admission.arrivals;
+        candidates.push((
+            id,
+            Pending {
+                inbox,
+                since: now,
+                order,
+            },
+        ));
+    }
+    admission.admitted_this_step = 0;
     let mut arrived = Vec::new();
-    for (id, new) in drained {
+    for (
+        id,
+        Pending {
+            inbox: mut new,
+            since,
+            order,
+        },
+    ) in candidates
+    {
         let Some(last_input) = new.last_input else { continue };
         if !twins.contains_key(&id) {
+            let room = admission.room(twins.len());
+            let arrived_count = new.inputs.len() as u64 + new.rejected;
+            if let Some(refused) = admission.refused.get_mut(&id) {
+                refused.last_input = last_input;
+                // Taken on again only from a `placed` event: a twin started mid-cook would not
+                // know the product's state.
+                let placed_at = new
+                    .inputs
+                    .iter()
+                    .position(|i| matches!(i, HobInput::Event(e) if e.event == EventKind::Placed));
+                match (placed_at, room) {
+                    (Some(at), Ok(())) => {
+                        admission.refused.remove(&id);
+                        report.dropped_inputs += at as u64;
+                        new.inputs.drain(..at);
+                    }
+                    _ => {
+                        refused.dropped_inputs += arrived_count;
+                        report.dropped_inputs += arrived_count;
+                        continue;
+                    }
+                }
+            } else if let Err(reason) = room {
+                admission.refuse(&id, reason, arrived_count, last_input);
+                report.refused_hobs += 1;
+                report.dropped_inputs += arrived_count;
+                continue;
+            }
+            if !admission.may_take_on_now() {
+                if since.elapsed().as_secs_f64() > PENDING_LIMIT_S {
+                    let reason = format!(
+                        "refused: not taken on within {PENDING_LIMIT_S} s; the twins this service carries leave no \
+                         room for another's start ({} running)",
+                        twins.len()
+                    );
+                    admission.refuse(&id, reason, arrived_count, last_input);
+                    report.refused_hobs += 1;
+                    report.dropped_inputs += arrived_count;
+                } else {
+                    admission.pending.insert(
+                        id,
+                        Pending {
+                            inbox: new,
+                            since,
+                            order,
+                        },
+                    );
+                }
+                continue;
+            }
+            admission.admitted_this_step += 1;
             let alive = session
                 .liveliness()
                 .declare_token(config.key(&format!("twin/{id}/alive")))
@@ -326,13 +646,16 @@ async fn take_inbox(
                     fresh: None,
                     _alive: alive,
                     last_input,
+                    admitted: admission.admitted,
+                    backlog: Vec::new(),
                 },
             );
+            admission.admitted += 1;
         }
         let hob = twins.get_mut(&id).expect("inserted above");
         hob.last_input = last_input;
-        hob.driver.rejected += new.rejections.len() as u64;
-        report.rejected_inputs += new.rejections.len() as u64;
+        hob.driver.rejected += new.rejected;
+        report.rejected_inputs += new.rejected;
         if let Some(r) = new.rejections.last() {
             hob.driver.last_rejection = Some(r.clone());
         }
@@ -347,30 +670,100 @@ async fn take_inbox(
     arrived
 }
 
+/// Sheds the `count` newest twins, which the service could not carry in real time.
+fn shed_newest(twins: &mut BTreeMap<String, HobTwin>, admission: &mut Admission, count: usize, wall_s: f64) {
+    let carried = twins.len();
+    let mut newest: Vec<(u64, String)> = twins.iter().map(|(id, h)| (h.admitted, id.clone())).collect();
+    newest.sort_unstable_by(|a, b| b.cmp(a));
+    for (_, id) in newest.into_iter().take(count) {
+        if let Some(hob) = twins.remove(&id) {
+            let reason = format!(
+                "shed: the {carried} twins this service carried took {wall_s:.3} s per {:.3} s step for {} \
+                 steps in a row, so it gave up its {count} newest to keep real time for the rest",
+                admission.period_s, SHED_AFTER_STEPS
+            );
+            admission.refuse(&id, reason, 0, hob.last_input);
+        }
+    }
+}
+
+/// Publishes the status of each refused hob when it is refused, then every
+/// [`REFUSED_STATUS_EVERY_S`] while it still publishes.
+async fn publish_refused(
+    config: &ServeConfig,
+    session: &Session,
+    admission: &mut Admission,
+    now_s: f64,
+    overruns: u64,
+) {
+    let service = session.zid().to_string();
+    for (id, refused) in admission.refused.iter_mut() {
+        let due = refused
+            .announced
+            .is_none_or(|at| at.elapsed().as_secs_f64() >= REFUSED_STATUS_EVERY_S && at < refused.last_input);
+        if !due {
+            continue;
+        }
+        refused.announced = Some(Instant::now());
+        let status = Status {
+            service_time_s: now_s,
+            health: "refused".into(),
+            time_s: None,
+            stale_inputs: Vec::new(),
+            rejected_inputs: refused.dropped_inputs,
+            last_rejection: Some(refused.reason.clone()),
+            overruns,
+            retried_steps: 0,
+            failed_steps: 0,
+            mechanics_held: 0,
+            queued_inputs: 0,
+            real_time_factor: f64::NAN,
+            scene: config.default_scene.clone(),
+            service: service.clone(),
+        };
+        put_json(session, config.key(&format!("twin/{id}/status")), &status).await;
+    }
+}
+
 /// Applies each hob's new inputs to its driver, stepping its twin, off the async executor on two
 /// blocking threads.
-/// Returns how many inputs the drivers refused.
+/// Returns how many inputs the drivers refused, and the wall time each driver that already had a
+/// twin took.
 async fn step_all(
     twins: &mut BTreeMap<String, HobTwin>,
     arrived: Vec<(String, Vec<HobInput>)>,
     context: &DriverContext,
-) -> u64 {
+    period_s: f64,
+) -> (u64, Vec<f64>) {
+    let mut arrived: HashMap<String, Vec<HobInput>> = arrived.into_iter().collect();
     let mut jobs: Vec<(String, HobDriver, Vec<HobInput>)> = Vec::new();
-    for (id, inputs) in arrived {
-        if inputs.is_empty() {
+    let mut refused = 0;
+    for (id, hob) in twins.iter_mut() {
+        let new = arrived.remove(id).unwrap_or_default();
+        if new.is_empty() && hob.backlog.is_empty() {
             continue;
         }
-        if let Some(hob) = twins.get_mut(&id) {
-            let placeholder = HobDriver::new(&hob.driver.scene);
-            jobs.push((id, std::mem::replace(&mut hob.driver, placeholder), inputs));
+        let mut inputs = std::mem::take(&mut hob.backlog);
+        inputs.extend(new);
+        if inputs.len() > MAX_QUEUED_INPUTS {
+            let excess = inputs.len() - MAX_QUEUED_INPUTS;
+            inputs.truncate(MAX_QUEUED_INPUTS);
+            hob.driver.rejected += excess as u64;
+            refused += excess as u64;
+            hob.driver.last_rejection = Some(format!(
+                "{excess} inputs refused: more than {MAX_QUEUED_INPUTS} wait for the twin, whose clock is \
+                 behind the hob's"
+            ));
         }
+        let placeholder = HobDriver::new(&hob.driver.scene);
+        jobs.push((id.clone(), std::mem::replace(&mut hob.driver, placeholder), inputs));
     }
     if jobs.is_empty() {
-        return 0;
+        return (refused, Vec::new());
     }
     let half = jobs.len().div_ceil(2);
     let second: Vec<_> = jobs.split_off(half);
-    let mut refused = 0;
+    let mut apply_times_s = Vec::with_capacity(jobs.len() + second.len());
     let run = |batch: Vec<(String, HobDriver, Vec<HobInput>)>| {
         let context = context.clone();
         tokio::task::spawn_blocking(move || {
@@ -378,9 +771,15 @@ async fn step_all(
                 .into_iter()
                 .map(|(id, mut driver, inputs)| {
                     let rejected = driver.rejected;
-                    let fresh = driver.apply(inputs, &context).last().copied();
+                    // A twin's first step (building it, and the model if it is the scene's first)
+                    // is not what it costs per step after.
+                    let had_twin = driver.twin().is_some();
+                    let began = Instant::now();
+                    let deadline = began + Duration::from_secs_f64(HOB_SHARE_OF_PERIOD * period_s);
+                    let (steps, backlog) = driver.apply_until(inputs, &context, deadline);
+                    let apply_s = had_twin.then(|| began.elapsed().as_secs_f64());
                     let newly_rejected = driver.rejected - rejected;
-                    (id, driver, fresh, newly_rejected)
+                    (id, driver, steps.last().copied(), newly_rejected, apply_s, backlog)
                 })
                 .collect::<Vec<_>>()
         })
@@ -394,15 +793,17 @@ async fn step_all(
                 continue;
             }
         };
-        for (id, driver, fresh, newly_refused) in batch {
+        for (id, driver, fresh, newly_refused, apply_s, backlog) in batch {
             refused += newly_refused;
+            apply_times_s.extend(apply_s);
             if let Some(hob) = twins.get_mut(&id) {
                 hob.driver = driver;
                 hob.fresh = fresh;
+                hob.backlog = backlog;
             }
         }
     }
-    refused
+    (refused, apply_times_s)
 }
 
 fn status_of(hob: &HobTwin, service: &str, now_s: f64, stale_after_s: f64, overruns: u64, factor: f64) -> Status {
@@ -436,6 +837,7 @@ fn status_of(hob: &HobTwin, service: &str, now_s: f64, stale_after_s: f64, overr
         retried_steps: stats.retried_steps as u64,
         failed_steps: stats.failed_steps as u64,
         mechanics_held: stats.mechanics_held as u64,
+        queued_inputs: hob.backlog.len() as u64,
         real_time_factor: factor,
         scene: driver.scene.clone(),
         service: service.to_string(),
@@ -666,6 +1068,84 @@ pub fn session_config_with_mode(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn admission_refuses_beyond_max_hobs_and_beyond_the_load_limit() {
+        let mut admission = Admission::new(3, 0.7, 1.0);
+        // Before any step is measured, only the count limits.
+        assert!(admission.room(2).is_ok());
+        let full = admission.room(3).unwrap_err();
+        assert!(full.contains("at most 3 twins (max_hobs)"), "{full}");
+        // Two twins at 0.3 s each: a third would take 0.9 of the period.
+        assert_eq!(admission.after_step(0.6, 0.6, vec![0.6, 0.6], 2, 1.0), 0);
+        let busy = admission.room(2).unwrap_err();
+        assert!(busy.contains("no headroom"), "{busy}");
+        assert!(admission.room(1).is_ok(), "a second twin fits: 0.6 of the period");
+    }
+
+    #[test]
+    fn new_twins_are_taken_on_a_few_a_step_as_the_steps_leave_room() {
+        let mut admission = Admission::new(1000, 0.7, 1.0);
+        let take_on = |a: &mut Admission| {
+            a.admitted_this_step = 0;
+            while a.may_take_on_now() {
+                a.admitted_this_step += 1;
+            }
+            a.admitted_this_step
+        };
+        assert_eq!(take_on(&mut admission), FIRST_ADMISSIONS_PER_STEP);
+        // A step that used less than half of the 0.7 s budget doubles it, one within the budget
+        // keeps it, one beyond halves it; never below one.
+        admission.after_step(0.2, 0.2, vec![0.001; 10], 10, 1.0);
+        assert_eq!(take_on(&mut admission), 2 * FIRST_ADMISSIONS_PER_STEP);
+        admission.after_step(0.5, 0.5, vec![0.001; 10], 10, 1.0);
+        assert_eq!(take_on(&mut admission), 2 * FIRST_ADMISSIONS_PER_STEP);
+        for _ in 0..20 {
+            admission.after_step(0.8, 0.8, vec![0.001; 10], 10, 1.0);
+        }
+        assert_eq!(take_on(&mut admission), 1);
+        let unlimited = Admission::new(1000, f64::INFINITY, 1.0);
+        assert!(unlimited.may_take_on_now());
+    }
+
+    #[test]
+    fn admission_sheds_the_excess_only_after_steps_keep_overrunning() {
+        let mut admission = Admission::new(1000, 0.7, 1.0);
+        // 100 twins at 20 ms each (two threads: 10 ms of wall each), twice the period.
+        let step = |a: &mut Admission| a.after_step(2.0, 1.0, vec![0.02; 100], 100, 1.0);
+        assert_eq!(step(&mut admission), 0);
+        let shed = step(&mut admission);
+        // A twin costs 10 ms of wall per step plus its 10 ms share of publishing: 35 fit in 0.7 s,
+        // but at most half go at once.
+        assert_eq!(shed, 50, "shed towards the load limit, half at most");
+        let mut admission = Admission::new(1000, 0.7, 1.0);
+        // Overruns the twins' cost does not explain (20 × (4 + 40) ms = 0.88 s of a 1 s period:
+        // the rest of the 1.2 s went elsewhere) shed nothing.
+        let step = |a: &mut Admission| a.after_step(1.2, 0.4, vec![0.008; 20], 20, 1.0);
+        for _ in 0..4 {
+            assert_eq!(step(&mut admission), 0);
+        }
+        // A step within the period resets the count.
+        let mut admission = Admission::new(1000, 0.7, 1.0);
+        step(&mut admission);
+        assert_eq!(admission.after_step(0.5, 0.5, vec![0.01; 100], 100, 1.0), 0);
+        assert_eq!(step(&mut admission), 0);
+        // The last twin is never shed; without a load limit nothing is.
+        let mut one = Admission::new(1000, 0.7, 1.0);
+        for _ in 0..5 {
+            assert_eq!(one.after_step(5.0, 5.0, vec![5.0], 1, 1.0), 0);
+        }
+        let mut unlimited = Admission::new(1000, f64::INFINITY, 1.0);
+        for _ in 0..5 {
+            assert_eq!(unlimited.after_step(2.0, 1.0, vec![0.02; 100], 100, 1.0), 0);
+        }
+        // Steps that overrun while catching up, at a cost per period the service can carry:
+        // 100 twins at 3 ms per period, the steps 4 periods long after an admission burst.
+        let mut catching_up = Admission::new(1000, 0.7, 1.0);
+        for _ in 0..5 {
+            assert_eq!(catching_up.after_step(2.0, 1.6, vec![0.016; 100], 100, 4.0), 0);
+        }
+    }
 
     #[test]
     fn default_session_is_a_loopback_peer() {

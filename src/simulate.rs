@@ -365,7 +365,7 @@ pub fn simulate_replay(
         run.inputs += 1;
         inbox.file(topic, &message.topic, &message.data);
         let arrived = inbox.take();
-        run.rejected += arrived.rejections.len() as u64;
+        run.rejected += arrived.rejected;
         if let Some(r) = arrived.rejections.last() {
             run.last_rejection = Some(r.clone());
         }

@@ -65,6 +65,10 @@ async fn two_shards_serve_four_hobs_and_survive_each_other() {
             "40",
             "--forecast-interval",
             "0",
+            // At 40x a burger's graded start fills the 25 ms period: this test is about
+            // sharding, not admission (tests/faults.rs).
+            "--admit-below-load",
+            "inf",
             "--prefix",
             PREFIX,
         ])

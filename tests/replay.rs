@@ -28,6 +28,9 @@ fn serve_config(prefix: &str, speed: f64, forecast_interval_s: f64) -> ServeConf
         speed,
         stale_after_s: 5.0,
         idle_timeout_s: 600.0,
+        max_hobs: 1000,
+        // Far above real time: overruns are expected, nothing is shed.
+        admit_below_load: f64::INFINITY,
         input: InputChoice::Auto,
         forecast_interval_s: Some(forecast_interval_s),
     }

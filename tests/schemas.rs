@@ -138,6 +138,7 @@ fn every_payload_matches_its_schema() {
                 retried_steps: 3,
                 failed_steps: 1,
                 mechanics_held: 1,
+                queued_inputs: 4,
                 real_time_factor: factor,
                 scene: "burger-f2".into(),
                 service: "7f3a".into(),

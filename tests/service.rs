@@ -32,6 +32,9 @@ fn serve_config(prefix: &str) -> ServeConfig {
         speed: 100.0,
         stale_after_s: 5.0,
         idle_timeout_s: 600.0,
+        max_hobs: 1000,
+        // Far above real time: overruns are expected, nothing is shed.
+        admit_below_load: f64::INFINITY,
         input: hobtwin::service::InputChoice::Auto,
         forecast_interval_s: Some(0.0),
     }

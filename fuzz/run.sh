@@ -1,0 +1,56 @@
+#!/usr/bin/env bash
+# Coverage-guided fuzzing of the scene parser, the input payloads and the MCAP reader with
+# libFuzzer, on the stable toolchain (SanitizerCoverage flags, no sanitizer: the code is safe
+# Rust, so a crash is a panic or a failed check, which libFuzzer catches as an abort).
+#
+#   bash fuzz/run.sh [SECONDS_PER_TARGET] [TARGET...]     (default: 60 s each; scene inputs mcap)
+#
+# Seeds come from `hobtwin::fuzzing::seeds` (the shipped scenes, a short cook's inputs, small
+# MCAP files) and every file in fuzz/regressions/TARGET. New coverage goes to fuzz/corpus/TARGET
+# (kept between runs, not in git); a crash is written to fuzz/artifacts/TARGET/ and fails the run.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+seconds=${1:-60}
+shift || true
+targets=("$@")
+[ ${#targets[@]} -eq 0 ] && targets=(scene inputs mcap)
+
+echo "== building the fuzz targets (stable, SanitizerCoverage)"
+# An explicit --target keeps the flags off build scripts and proc macros, which run on the host
+# without libFuzzer.
+host=$(rustc -vV | sed -n 's/^host: //p')
+RUSTFLAGS="-Cpasses=sancov-module -Cllvm-args=-sanitizer-coverage-level=4 \
+-Cllvm-args=-sanitizer-coverage-inline-8bit-counters -Cllvm-args=-sanitizer-coverage-pc-table \
+-Cllvm-args=-sanitizer-coverage-trace-compares --cfg fuzzing" \
+    cargo build --quiet --release --manifest-path fuzz/Cargo.toml --target "$host" --bins
+
+echo "== seeds"
+# FUZZ_SEEDS_BIN: a fuzz_seeds binary already built (CI takes the one `cargo test --release` built,
+# where `cargo run` would build the project again without its dev-dependencies' features).
+if [ -n "${FUZZ_SEEDS_BIN:-}" ]; then
+    "$FUZZ_SEEDS_BIN" fuzz/corpus
+else
+    cargo run --quiet --release --example fuzz_seeds -- fuzz/corpus
+fi
+
+status=0
+for t in "${targets[@]}"; do
+    mkdir -p "fuzz/corpus/$t" "fuzz/artifacts/$t" "fuzz/logs"
+    extra=()
+    [ -d "fuzz/regressions/$t" ] && extra+=("fuzz/regressions/$t")
+    echo "== fuzz $t for ${seconds} s"
+    # -timeout: one input taking 10 s is a hang; -rss_limit_mb: a leak or a runaway allocation.
+    if fuzz/target/"$host"/release/"$t" "fuzz/corpus/$t" "${extra[@]}" \
+        -max_total_time="$seconds" -timeout=10 -rss_limit_mb=2048 \
+        -artifact_prefix="fuzz/artifacts/$t/" -print_final_stats=1 \
+        > "fuzz/logs/$t.log" 2>&1; then
+        grep -E "^stat::(number_of_executed_units|average_exec_per_sec|new_units_added|peak_rss_mb)" \
+            "fuzz/logs/$t.log" | sed "s/^/   $t /"
+        grep -E "cov: [0-9]+" "fuzz/logs/$t.log" | tail -1 | sed "s/^/   $t /"
+    else
+        status=1
+        echo "   $t FAILED: see fuzz/logs/$t.log and fuzz/artifacts/$t/" >&2
+        grep -E "panicked at|ERROR: libFuzzer|SUMMARY" "fuzz/logs/$t.log" | head -5 >&2
+    fi
+done
+exit $status
