@@ -30,6 +30,8 @@
 //!   [`doneness`] (cold spot, percent to target, the least-treated point's log reduction, the
 //!   state, and the forecast: forked look-aheads with a range, the rest and the removal time).
 //!   Flipping and resting are events of the [`twin`] (`Twin::flip_product`, `Twin::remove_product`).
+//! - Feature `service` (default): zenoh and tokio, for `service`, `emulator`, `replay` and the
+//!   recorder of `recording`; without it (the fuzz build, `fuzz/`) the model and the file formats.
 //! - Robustness: [`fuzzing`] (the fuzz targets' entry points and seeds; `fuzz/` runs them).
 //! - Sessions: [`recording`] (MCAP writer thread, Zenoh recorder, damage-tolerant reader),
 //!   [`replay`] (MCAP → Zenoh in log-time order with playback controls).

@@ -197,11 +197,11 @@ struct Refused {
 /// taken on a few per step (the graded start of a just-placed product costs as much as several
 /// later steps, and a twin that waited catches up from its placement); the others wait, their
 /// inputs held, up to [`PENDING_LIMIT_S`], then are refused. How many a step is set by the last
-/// step's wall time: doubled while it used less than half the budget, halved when it overran. A burst of placements therefore
-/// never makes the service fall behind by seconds, which it would then have to catch up with
-/// every twin. When steps still overrun [`SHED_AFTER_STEPS`] times in a row, and the twins'
-/// measured cost explains it, the newest twins are shed until the rest are expected to fill that
-/// fraction.
+/// step's wall time: doubled while it used less than half the budget, halved when it overran.
+/// A burst of placements therefore does not make the service fall behind by seconds, which it
+/// would then have to catch up with every twin. When steps still overrun [`SHED_AFTER_STEPS`]
+/// times in a row, and the twins' measured cost explains it, the newest twins are shed (at most
+/// half at a time, never the last) until the rest are expected to fill that fraction.
 struct Admission {
     max_hobs: usize,
     admit_below_load: f64,
@@ -235,7 +235,7 @@ impl Admission {
         }
     }
 
-    /// Whether another new twin may be taken on in this step, beside `carried`.
+    /// Whether another new twin may be taken on in this step.
     fn may_take_on_now(&self) -> bool {
         !self.admit_below_load.is_finite() || self.admitted_this_step < self.admissions_per_step
     }

@@ -430,9 +430,6 @@ async fn a_hob_whose_clock_races_ahead_waits_its_turn_and_stalls_no_one() {
         report.overruns,
         report.step_wall_s.iter().copied().fold(0.0, f64::max)
     );
-    assert!(most_queued > 0, "the racing hob's inputs had to wait");
-    assert_eq!(latest["racing"].rejected_inputs, 0, "{:?}", latest["racing"]);
-    assert!(racing_end > 100.0, "the racing twin advanced: {racing_end} s");
     let steady: Vec<f64> = cores["steady"].iter().map(|c| c.time_s).collect();
     let gap = steady.windows(2).map(|w| w[1] - w[0]).fold(0.0, f64::max);
     assert!(
@@ -449,6 +446,9 @@ async fn a_hob_whose_clock_races_ahead_waits_its_turn_and_stalls_no_one() {
         report.overruns,
         report.step_wall_s
     );
+    assert!(most_queued > 0, "the racing hob's inputs had to wait");
+    assert_eq!(latest["racing"].rejected_inputs, 0, "{:?}", latest["racing"]);
+    assert!(racing_end > 100.0, "the racing twin advanced: {racing_end} s");
     a.close().await.unwrap();
     b.close().await.unwrap();
 }
