@@ -95,10 +95,15 @@ pub fn inputs(data: &[u8]) {
     }
 }
 
-/// The damage-tolerant MCAP reader: any bytes give a recording or an error, and what it reads
-/// can be ordered and summarised.
+/// The damage-tolerant MCAP reader: any bytes give a recording or an error (never by way of a
+/// caught panic), and what it reads can be ordered and summarised.
 pub fn mcap(data: &[u8]) {
-    if let Ok(recording) = parse_recording(data) {
+    let read = parse_recording(data);
+    // The reader falls back on catching a panic of the mcap library; that is a bug too.
+    if let Err(e) = &read {
+        assert!(!e.contains("MCAP library failed"), "{e}");
+    }
+    if let Ok(recording) = read {
         let _ = recording.by_log_time();
         let _ = recording.hob_ids();
         let _ = recording.report.summary();

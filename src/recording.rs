@@ -663,15 +663,60 @@ fn chunk_records(
     if header.uncompressed_crc != 0 && crc32fast::hash(&raw) != header.uncompressed_crc {
         return Err("CRC mismatch".into());
     }
+    if let Some(at) = first_short_attachment(&raw, 0) {
+        return Err(format!(
+            "the attachment record at byte {at} is shorter than its own fields"
+        ));
+    }
     mcap::read::LinearReader::sans_magic(&raw)
         .map(|r| r.map(|r| r.into_owned()).map_err(|e| e.to_string()))
         .collect()
+}
+
+/// MCAP's attachment record opcode.
+const ATTACHMENT_OP: u8 = 0x09;
+
+/// The offset of the first record from `at` on that the mcap crate would panic on: an attachment
+/// whose body is shorter than its own fields (mcap 0.26 slices it unchecked; found by fuzzing).
+fn first_short_attachment(bytes: &[u8], mut at: usize) -> Option<usize> {
+    while let Some(header) = bytes.get(at..at + 9) {
+        let len = u64::from_le_bytes(header[1..9].try_into().expect("8 bytes"));
+        let body_start = at + 9;
+        let body_end = usize::try_from(len).ok().and_then(|l| body_start.checked_add(l))?;
+        // A record running past the end is the reader's to report.
+        let body = bytes.get(body_start..body_end)?;
+        if header[0] == ATTACHMENT_OP && !attachment_fits(body) {
+            return Some(at);
+        }
+        at = body_end;
+    }
+    None
+}
+
+/// Whether an attachment's body holds its fields: log and create times, name and media type
+/// (u32-prefixed), the data length (u64), then the data and a CRC (u32).
+fn attachment_fits(body: &[u8]) -> bool {
+    let mut end = 16usize;
+    for _ in 0..2 {
+        let Some(n) = body.get(end..end + 4) else {
+            return false;
+        };
+        let n = u32::from_le_bytes(n.try_into().expect("4 bytes")) as usize;
+        let Some(next) = end.checked_add(4 + n) else {
+            return false;
+        };
+        end = next;
+    }
+    end.checked_add(8 + 4).is_some_and(|e| e <= body.len())
 }
 
 fn parse_unchecked(bytes: &[u8]) -> Result<Recording, String> {
     use mcap::records::Record;
     let mut state = ReadState::default();
     state.recording.report.bytes = bytes.len() as u64;
+    // Read up to a record the library would fail on, and report it as the damage.
+    let short_attachment = first_short_attachment(bytes, mcap::MAGIC.len());
+    let bytes = &bytes[..short_attachment.unwrap_or(bytes.len())];
     // Schemas and channels from the summary, when there is one: a bad chunk then loses only its
     // own messages, not the definitions it held.
     if let Ok(Some(summary)) = mcap::read::Summary::read(bytes) {
@@ -735,6 +780,15 @@ fn parse_unchecked(bytes: &[u8]) -> Result<Recording, String> {
                 break;
             }
         }
+    }
+    if let Some(at) = short_attachment {
+        let report = &mut state.recording.report;
+        report.complete = false;
+        report.damage = Some(format!(
+            "reading stopped after {chunks} chunk(s) and {} message(s): the attachment record at byte {at} is \
+             shorter than its own fields",
+            report.messages
+        ));
     }
     // Counts of channels first seen in the summary but read nowhere stay 0.
     Ok(state.recording)

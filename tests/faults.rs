@@ -59,6 +59,43 @@ fn placed(t: f64) -> Vec<u8> {
     .unwrap()
 }
 
+/// Publishes with blocking congestion control: a burst is delivered, not dropped.
+async fn put_blocking(session: &zenoh::Session, key: String, bytes: Vec<u8>) {
+    session
+        .put(key, bytes)
+        .congestion_control(CongestionControl::Block)
+        .await
+        .unwrap()
+}
+
+/// Each hob's first pan sample (150 °C) and its `placed` event, at t = 0 of its clock.
+async fn place(session: &zenoh::Session, prefix: &str, ids: &[impl AsRef<str>]) {
+    for id in ids {
+        let id = id.as_ref();
+        put_blocking(session, format!("{prefix}hob/{id}/pan/temperature"), pan(0.0, 150.0)).await;
+        put_blocking(session, format!("{prefix}hob/{id}/event"), placed(0.0)).await;
+    }
+}
+
+/// A blocking publisher of each hob's pan temperature.
+async fn pan_publishers(
+    session: &zenoh::Session,
+    prefix: &str,
+    ids: &[String],
+) -> Vec<zenoh::pubsub::Publisher<'static>> {
+    let mut publishers = Vec::new();
+    for id in ids {
+        publishers.push(
+            session
+                .declare_publisher(format!("{prefix}hob/{id}/pan/temperature"))
+                .congestion_control(CongestionControl::Block)
+                .await
+                .unwrap(),
+        );
+    }
+    publishers
+}
+
 /// The latest status of each hob, from what `collect` gathered on `twin/*/status`.
 fn latest_statuses(seen: &[(String, String)]) -> BTreeMap<String, Status> {
     let mut latest = BTreeMap::new();
@@ -108,23 +145,9 @@ async fn five_hundred_hobs_at_once_are_carried_or_refused_with_a_reason() {
     tokio::time::sleep(Duration::from_millis(300)).await;
 
     let ids: Vec<String> = (0..HOBS).map(|i| format!("h{i:03}")).collect();
-    let mut publishers = Vec::new();
-    for id in &ids {
-        let p = b
-            .declare_publisher(format!("{prefix}hob/{id}/pan/temperature"))
-            .congestion_control(CongestionControl::Block)
-            .await
-            .unwrap();
-        publishers.push(p);
-    }
+    let publishers = pan_publishers(&b, prefix, &ids).await;
     let start = Instant::now();
-    for (id, p) in ids.iter().zip(&publishers) {
-        p.put(pan(0.0, 150.0)).await.unwrap();
-        b.put(format!("{prefix}hob/{id}/event"), placed(0.0))
-            .congestion_control(CongestionControl::Block)
-            .await
-            .unwrap();
-    }
+    place(&b, prefix, &ids).await;
     let placing_s = start.elapsed().as_secs_f64();
     // The hobs' clocks run at the service's speed: a sample per simulated second each.
     let run_s = 10.0;
@@ -213,22 +236,8 @@ async fn a_service_asked_for_far_more_than_it_can_carry_keeps_real_time_for_what
     let (stop_tx, service) = spawn_service(a, config);
     tokio::time::sleep(Duration::from_millis(300)).await;
     let ids: Vec<String> = (0..HOBS).map(|i| format!("h{i:03}")).collect();
-    let mut publishers = Vec::new();
-    for id in &ids {
-        publishers.push(
-            b.declare_publisher(format!("{prefix}hob/{id}/pan/temperature"))
-                .congestion_control(CongestionControl::Block)
-                .await
-                .unwrap(),
-        );
-    }
-    for (id, p) in ids.iter().zip(&publishers) {
-        p.put(pan(0.0, 150.0)).await.unwrap();
-        b.put(format!("{prefix}hob/{id}/event"), placed(0.0))
-            .congestion_control(CongestionControl::Block)
-            .await
-            .unwrap();
-    }
+    let publishers = pan_publishers(&b, prefix, &ids).await;
+    place(&b, prefix, &ids).await;
     let start = Instant::now();
     let mut ticker = tokio::time::interval(Duration::from_secs_f64(period_s));
     let mut t = 0.0;
@@ -293,19 +302,8 @@ async fn a_burst_of_ten_thousand_messages_in_one_second_is_absorbed() {
     let cores = collect(&b, format!("{prefix}twin/*/core_temperature")).await;
     let (stop_tx, service) = spawn_service(a, serve_config(prefix, 1.0));
     tokio::time::sleep(Duration::from_millis(300)).await;
-    let put = |key: String, bytes: Vec<u8>| {
-        let b = b.clone();
-        async move {
-            b.put(key, bytes)
-                .congestion_control(CongestionControl::Block)
-                .await
-                .unwrap()
-        }
-    };
-    for id in ["steady", "chatty"] {
-        put(format!("{prefix}hob/{id}/pan/temperature"), pan(0.0, 150.0)).await;
-        put(format!("{prefix}hob/{id}/event"), placed(0.0)).await;
-    }
+    let put = |key: String, bytes: Vec<u8>| put_blocking(&b, key, bytes);
+    place(&b, prefix, &["steady", "chatty"]).await;
     let start = Instant::now();
     let mut burst_s = None;
     let mut t = 0.0;
@@ -388,19 +386,8 @@ async fn a_hob_whose_clock_races_ahead_waits_its_turn_and_stalls_no_one() {
     let cores = collect(&b, format!("{prefix}twin/*/core_temperature")).await;
     let (stop_tx, service) = spawn_service(a, serve_config(prefix, 1.0));
     tokio::time::sleep(Duration::from_millis(300)).await;
-    let put = |key: String, bytes: Vec<u8>| {
-        let b = b.clone();
-        async move {
-            b.put(key, bytes)
-                .congestion_control(CongestionControl::Block)
-                .await
-                .unwrap()
-        }
-    };
-    for id in ["steady", "racing"] {
-        put(format!("{prefix}hob/{id}/pan/temperature"), pan(0.0, 150.0)).await;
-        put(format!("{prefix}hob/{id}/event"), placed(0.0)).await;
-    }
+    let put = |key: String, bytes: Vec<u8>| put_blocking(&b, key, bytes);
+    place(&b, prefix, &["steady", "racing"]).await;
     let start = Instant::now();
     let mut t = 0.0;
     let mut most_queued = 0;
