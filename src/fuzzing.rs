@@ -126,6 +126,7 @@ fn fuzz_context() -> &'static DriverContext {
             step_s: 1.0,
             models: ModelCache::default(),
             forecast_interval_s: Some(0.0),
+            forecasts: None,
         }
     })
 }

@@ -14,7 +14,8 @@ use std::collections::{BTreeMap, HashMap};
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
-use crate::doneness::{DonenessReport, DonenessState, DonenessTracker, Forecast};
+use crate::doneness::{DonenessReport, DonenessState, DonenessTracker, Forecast, PendingForecast};
+use crate::live::forecast_pool::ForecastPool;
 use crate::live::payload::{Event, EventKind, PanTemperature, Power, Setpoint, SourceClock};
 use crate::physics::material::ZERO_CELSIUS_K;
 use crate::scene::Scene;
@@ -238,6 +239,9 @@ pub struct DriverContext {
     /// Doneness forecasts every this many seconds of the hob's time; `None`: each scene's
     /// `doneness.forecast_interval_s`; 0: none.
     pub forecast_interval_s: Option<f64>,
+    /// Threads that make the forecasts in the background (the live service's); without them a
+    /// forecast is made by the step that publishes it. The same forecasts either way.
+    pub forecasts: Option<ForecastPool>,
 }
 
 /// One step of a twin: its outputs and the source time of the driving sample it used.
@@ -270,10 +274,15 @@ pub struct HobDriver {
     /// Doneness of the product being cooked or resting, and the latest forecast.
     doneness: Option<DonenessTracker>,
     forecast: Option<Forecast>,
+    /// A forecast asked for and not yet published: the source time it was asked at (s), the
+    /// first at which it is published (s), and the forecast.
+    pending: Option<(f64, f64, Arc<PendingForecast>)>,
     /// Source time at which the next forecast is due (s).
     forecast_due_s: f64,
     /// The context's forecast interval (s), if it overrides the scene's.
     forecast_interval_s: Option<f64>,
+    /// The context's forecast threads.
+    forecasts: Option<ForecastPool>,
     pub rejected: u64,
     pub last_rejection: Option<String>,
 }
@@ -295,8 +304,10 @@ impl HobDriver {
             removed: false,
             doneness: None,
             forecast: None,
+            pending: None,
             forecast_due_s: f64::NEG_INFINITY,
             forecast_interval_s: None,
+            forecasts: None,
             rejected: 0,
             last_rejection: None,
         }
@@ -359,6 +370,9 @@ impl HobDriver {
 
     fn apply_one(&mut self, input: HobInput, ctx: &DriverContext, steps: &mut Vec<DriverStep>) {
         self.forecast_interval_s = ctx.forecast_interval_s;
+        if self.forecasts.is_none() {
+            self.forecasts = ctx.forecasts.clone();
+        }
         match input {
             HobInput::Pan {
                 temperature_c,
@@ -492,24 +506,42 @@ impl HobDriver {
         }
     }
 
-    /// Doneness after a step: the tracker follows the twin, a forecast is made every
-    /// `forecast_interval_s` of the hob's time, and a rest that is over lets the product go.
+    /// Doneness after a step: the tracker follows the twin, a forecast is asked for every
+    /// `forecast_interval_s` of the hob's time and published `forecast_lag_s` later, and a rest
+    /// that is over lets the product go.
     fn follow_doneness(&mut self, inputs: &Inputs, at_s: f64) -> Option<DonenessReport> {
         let twin = self.twin.as_ref()?;
         let tracker = self.doneness.as_mut()?;
         let now = tracker.update(twin)?;
         let config = tracker.config().clone();
         let interval = self.forecast_interval_s.unwrap_or(config.forecast_interval_s);
-        if interval > 0.0 && at_s >= self.forecast_due_s - STEP_TOLERANCE_S {
-            self.forecast_due_s = at_s + interval;
-            match crate::doneness::forecast(twin, tracker, inputs) {
+        let publish = |pending: &PendingForecast, asked_at_s: f64, due_s: &mut f64, forecast: &mut Option<Forecast>| {
+            match pending.take() {
                 Ok(f) => {
                     // A costly forecast defers the next one: its share of a core stays bounded.
                     let work = f.newton_iterations as f64 / config.forecast_newton_per_interval as f64;
-                    self.forecast_due_s = at_s + interval * work.max(1.0);
-                    self.forecast = Some(f);
+                    *due_s = asked_at_s + interval * work.max(1.0);
+                    *forecast = Some(f);
                 }
                 Err(e) => tracing::warn!("doneness forecast failed: {e}"),
+            }
+        };
+        if let Some((asked_at_s, from_s, pending)) = &self.pending {
+            if at_s >= from_s - STEP_TOLERANCE_S {
+                publish(pending, *asked_at_s, &mut self.forecast_due_s, &mut self.forecast);
+                self.pending = None;
+            }
+        }
+        if interval > 0.0 && self.pending.is_none() && at_s >= self.forecast_due_s - STEP_TOLERANCE_S {
+            self.forecast_due_s = at_s + interval;
+            let pending = PendingForecast::ask(twin, tracker, inputs);
+            if config.forecast_lag_s > 0.0 {
+                if let Some(pool) = &self.forecasts {
+                    pool.submit(pending.clone());
+                }
+                self.pending = Some((at_s, at_s + config.forecast_lag_s, pending));
+            } else {
+                publish(&pending, at_s, &mut self.forecast_due_s, &mut self.forecast);
             }
         }
         let mut state = DonenessState::of(&now, self.forecast.as_ref());
@@ -538,6 +570,7 @@ impl HobDriver {
         self.power = None;
         self.doneness = None;
         self.forecast = None;
+        self.pending = None;
         self.forecast_due_s = f64::NEG_INFINITY;
         self.removed = removed;
     }
@@ -595,6 +628,7 @@ impl HobDriver {
                         tracker.update(twin);
                         self.doneness = Some(tracker);
                         self.forecast = None;
+                        self.pending = None;
                         self.forecast_due_s = f64::NEG_INFINITY;
                         self.scene = name;
                         self.failed = None;
@@ -618,6 +652,7 @@ impl HobDriver {
                     self.end_cook(true);
                 } else {
                     // The forecast now is the rest's.
+                    self.pending = None;
                     self.forecast_due_s = f64::NEG_INFINITY;
                 }
             }
@@ -634,8 +669,12 @@ impl HobDriver {
                 }
                 let twin = self.twin.as_mut().expect("placed");
                 match twin.flip_product() {
-                    // A new forecast for the other side down.
-                    Ok(()) => self.forecast_due_s = f64::NEG_INFINITY,
+                    // A new forecast for the other side down (the one asked for before the turn
+                    // is not published).
+                    Ok(()) => {
+                        self.pending = None;
+                        self.forecast_due_s = f64::NEG_INFINITY;
+                    }
                     Err(e) => self.reject(format!("event flipped: {e}")),
                 }
             }

@@ -7,6 +7,7 @@ pub mod driver;
 #[cfg(feature = "service")]
 pub mod emulator;
 mod error;
+pub mod forecast_pool;
 pub mod payload;
 #[cfg(feature = "service")]
 pub mod service;

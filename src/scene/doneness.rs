@@ -32,6 +32,11 @@ pub struct DonenessConfig {
     pub forecast_newton_per_interval: usize,
     /// Largest step of a forecast's look-ahead (s).
     pub forecast_step_s: f64,
+    /// A forecast made from the twin at one step is published from the first step this much
+    /// later (s of the hob's time): the live service makes it meanwhile on a background thread
+    /// at the lowest priority, so that it delays no step, and a live and an offline run still
+    /// publish it at the same step. 0: made and published within the step.
+    pub forecast_lag_s: f64,
     /// Relative uncertainty of the contact conductance H_c for the forecast's range (–):
     /// calibrated 189 W/m²K against the Table 1 value 200 (docs/validation.md).
     pub contact_conductance_uncertainty: f64,
@@ -52,6 +57,7 @@ impl Default for DonenessConfig {
             forecast_interval_s: 5.0,
             forecast_newton_per_interval: 1000,
             forecast_step_s: 20.0,
+            forecast_lag_s: 2.0,
             contact_conductance_uncertainty: 0.1,
             rest_s: 300.0,
             browning_c: 140.0,
@@ -87,6 +93,7 @@ impl DonenessConfig {
         for (key, v) in [
             ("cold_spot_skin_m", self.cold_spot_skin_m),
             ("rest_s", self.rest_s),
+            ("forecast_lag_s", self.forecast_lag_s),
             ("contact_conductance_uncertainty", self.contact_conductance_uncertainty),
         ] {
             if !(v.is_finite() && v >= 0.0) {

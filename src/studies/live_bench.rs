@@ -1,5 +1,14 @@
-//! How many burgers one process keeps in real time (one step per second), and the latency from a
-//! pan sample to the prediction that used it (`hobtwin bench live`).
+//! How many burgers one process keeps in real time (one step per second of the hob's clock), with
+//! and without doneness forecasts, the latency from a pan sample to the prediction that used it,
+//! and the age of the forecasts published (`hobtwin bench live`).
+//!
+//! The hobs are a fleet's: each publishes two pan samples per second, and their phases are spread
+//! evenly over that half second (kitchens do not share a clock), so a step's sample reaches the
+//! service at any moment and is stepped as it arrives.
+
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
 
 use crate::live::service::{self, ServeConfig};
 use crate::live::session::{close, Running, SessionOptions};
@@ -7,11 +16,16 @@ use crate::live::{invalid_unless, payload, to_json, LiveError};
 use crate::scene::Scene;
 use crate::studies::bench::percentile;
 
-/// The runs of the benchmark.
+/// Seconds between a hob's pan samples.
+const SAMPLE_PERIOD_S: f64 = 0.5;
+
+/// The runs of the benchmark: every scene × number of burgers × forecast interval.
 #[derive(Debug, Clone)]
 pub struct LiveBenchConfig {
-    /// Numbers of burgers (hobs) to try, one run each.
+    /// Numbers of burgers (hobs) to try.
     pub hobs: Vec<usize>,
+    /// Forecast intervals to try (s of the hob's time); 0: no forecasts.
+    pub forecast_intervals_s: Vec<f64>,
     /// Wall seconds measured per run, after the warm-up.
     pub seconds: f64,
     /// Wall seconds over which the burgers are placed, spread evenly.
@@ -20,167 +34,327 @@ pub struct LiveBenchConfig {
     pub step: f64,
 }
 
-/// Runs the benchmark for `scene`; the Markdown table of the runs. `log` gets progress lines.
-pub fn run<'a>(
-    scene: &'a Scene,
-    args: &'a LiveBenchConfig,
-    log: &'a mut (dyn FnMut(&str) + Send),
-) -> Running<'a, Result<String, LiveError>> {
-    Box::pin(measure(scene, args, log))
+/// What one run measured.
+#[derive(Debug, Clone)]
+pub struct LiveRun {
+    pub scene: String,
+    pub burgers: usize,
+    pub forecast_interval_s: f64,
+    /// Predictions (core temperatures) received in the measured seconds.
+    pub steps: usize,
+    /// Rounds of the service in the measured seconds that took longer than a step period.
+    pub overruns: usize,
+    /// Wall time of the service's rounds in the measured seconds (ms): p50, p99.
+    pub round_ms: [f64; 2],
+    /// Pan sample sent → its prediction received (ms): p50, p99, max.
+    pub latency_ms: [f64; 3],
+    /// Age of the forecast on each doneness message (s of cooking): p50, p99, max; and the
+    /// doneness messages that carried none.
+    pub forecast_age_s: [f64; 3],
+    pub without_forecast: usize,
+    /// CPU time of the process per wall second in the measured seconds (cores).
+    pub cpu_cores: f64,
 }
 
-async fn measure(
-    scene: &Scene,
+/// Runs the benchmark for each of `scenes`; the runs, in order. `log` gets progress lines.
+pub fn run<'a>(
+    scenes: &'a [Scene],
+    args: &'a LiveBenchConfig,
+    log: &'a mut (dyn FnMut(&str) + Send),
+) -> Running<'a, Result<Vec<LiveRun>, LiveError>> {
+    Box::pin(measure_all(scenes, args, log))
+}
+
+async fn measure_all(
+    scenes: &[Scene],
     args: &LiveBenchConfig,
     log: &mut (dyn FnMut(&str) + Send),
-) -> Result<String, LiveError> {
+) -> Result<Vec<LiveRun>, LiveError> {
     invalid_unless!(
         args.seconds > 2.0 * args.step,
         "the measured seconds must cover a few steps"
     );
-    let mut table = String::from(
-        "| burgers | steps measured | overruns | step wall p50 (ms) | step wall p99 (ms) | latency p50 (ms) | latency p99 (ms) | predictions |\n|---|---|---|---|---|---|---|---|\n",
+    invalid_unless!(
+        args.forecast_intervals_s.iter().all(|f| f.is_finite() && *f >= 0.0),
+        "forecast intervals must be ≥ 0 s (0: none)"
     );
-    for &n in &args.hobs {
-        log(&format!(
-            "bench live: {n} burgers for {} s at one step per {} s",
-            args.seconds, args.step
-        ));
-        let session = SessionOptions::default().open().await?;
-        let prefix = format!("bench{n}/");
-        // The capacity itself is measured: nothing refused or shed. The stepping capacity: no
-        // forecasts (one costs about 0.3 s of one core per hob, `bench forecast`).
-        let config = ServeConfig::for_scene(scene.clone())
-            .prefix(prefix.clone())
-            .step_s(args.step)
-            .unlimited()
-            .forecast_interval_s(Some(0.0));
-        // Send times of the pan samples, by source time (shared by every hob of one tick).
-        let sent: std::sync::Arc<std::sync::Mutex<std::collections::HashMap<u64, std::time::Instant>>> =
-            Default::default();
-        let latencies: std::sync::Arc<std::sync::Mutex<Vec<f64>>> = Default::default();
-        // A callback: it never blocks zenoh (a full FIFO would stall the session's publishers).
-        let listener = {
-            let (sent, latencies) = (sent.clone(), latencies.clone());
-            session
-                .declare_subscriber(format!("{prefix}twin/*/core_temperature"))
-                .callback(move |s| {
-                    let Ok(p) = serde_json::from_slice::<payload::CoreTemperature>(&s.payload().to_bytes()) else {
-                        return;
-                    };
-                    let key = (p.source_time_s * 1e3).round() as u64;
-                    if let Some(t) = sent.lock().expect("lock").get(&key) {
-                        latencies.lock().expect("lock").push(t.elapsed().as_secs_f64());
-                    }
-                })
-                .await
-                .map_err(|e| LiveError::zenoh(format!("subscribing to {prefix}twin/*/core_temperature"), e))?
-        };
-        let (stop_tx, service) = service::spawn(session.clone(), config);
-        // Let the service declare its subscribers before the first sample.
-        tokio::time::sleep(std::time::Duration::from_secs(1)).await;
-        // The pan as a hob at F2 holds it: 137 °C with a slow ripple, 2 samples per second; the
-        // burgers are placed evenly over the warm-up.
-        let start = std::time::Instant::now();
-        let mut ticker = tokio::time::interval(std::time::Duration::from_millis(500));
-        let mut k = 1u64;
-        let mut placed = 0usize;
-        let mut measuring_from_step = None;
-        while start.elapsed().as_secs_f64() < args.warmup + args.seconds {
-            ticker.tick().await;
-            let t = k as f64 * 0.5;
-            k += 1;
-            let elapsed = start.elapsed().as_secs_f64();
-            let due = if args.warmup > 0.0 {
-                ((elapsed / args.warmup).min(1.0) * n as f64).ceil() as usize
-            } else {
-                n
-            };
-            while placed < due.min(n) {
-                let key = format!("{prefix}hob/h{placed}/");
-                let pan = to_json(
-                    "a bench sample",
-                    &payload::PanTemperature {
-                        temperature_c: 137.0,
-                        source_time_s: t - 0.25,
+    let mut runs = Vec::new();
+    let mut k = 0;
+    for scene in scenes {
+        for &interval in &args.forecast_intervals_s {
+            for &n in &args.hobs {
+                log(&format!(
+                    "bench live: {} × {n}, forecasts {}, {} s measured after {} s",
+                    scene.name,
+                    if interval > 0.0 {
+                        format!("every {interval} s")
+                    } else {
+                        "off".into()
                     },
-                )?;
-                session
-                    .put(format!("{key}pan/temperature"), pan)
-                    .await
-                    .map_err(|e| LiveError::zenoh("publishing a bench sample", e))?;
-                let event = to_json(
-                    "a bench sample",
-                    &payload::Event {
-                        event: payload::EventKind::Placed,
-                        scene: Some(scene.name.clone()),
-                        source_time_s: t - 0.25,
-                    },
-                )?;
-                session
-                    .put(format!("{key}event"), event)
-                    .await
-                    .map_err(|e| LiveError::zenoh("publishing a bench sample", e))?;
-                placed += 1;
-            }
-            if elapsed >= args.warmup && measuring_from_step.is_none() {
-                measuring_from_step = Some(k);
-            }
-            if measuring_from_step.is_some() {
-                sent.lock()
-                    .expect("lock")
-                    .insert((t * 1e3).round() as u64, std::time::Instant::now());
-            }
-            let pan_c = 137.0 + 0.5 * (t / 20.0).sin();
-            let bytes = to_json(
-                "a bench sample",
-                &payload::PanTemperature {
-                    temperature_c: pan_c,
-                    source_time_s: t,
-                },
-            )?;
-            for i in 0..placed {
-                session
-                    .put(format!("{prefix}hob/h{i}/pan/temperature"), bytes.clone())
-                    .await
-                    .map_err(|e| LiveError::zenoh("publishing a bench sample", e))?;
+                    args.seconds,
+                    args.warmup
+                ));
+                let run = measure(scene, n, interval, args, k).await?;
+                log(&row(&run));
+                runs.push(run);
+                k += 1;
             }
         }
-        let _ = stop_tx.send(());
-        let report = service
-            .await
-            .map_err(|e| LiveError::Invalid(format!("the service task ended abnormally: {e}")))??;
-        drop(listener);
-        // Steps after the warm-up, and those that took longer than a step.
-        let warm = ((args.warmup + 1.0) / args.step).ceil() as usize;
-        let measured: Vec<f64> = report.step_wall_s.iter().skip(warm).copied().collect();
-        let late = measured.iter().filter(|&&w| w > args.step).count();
-        let mut walls = measured.clone();
-        walls.sort_by(|a, b| a.total_cmp(b));
-        let mut lat = latencies.lock().expect("lock").clone();
-        lat.sort_by(|a, b| a.total_cmp(b));
-        let row = format!(
-            "| {n} | {} | {} ({} in the warm-up) | {:.1} | {:.1} | {:.1} | {:.1} | {} |\n",
-            measured.len(),
-            late,
-            report.overruns.saturating_sub(late as u64),
-            1e3 * percentile(&walls, 0.5),
-            1e3 * percentile(&walls, 0.99),
-            1e3 * percentile(&lat, 0.5),
-            1e3 * percentile(&lat, 0.99),
-            lat.len()
-        );
-        log(row.trim_end());
-        table.push_str(&row);
-        close(&session).await?;
     }
-    Ok(table)
+    Ok(runs)
 }
 
-/// The heading of the table of [`run`].
-pub fn heading(scene: &Scene, config: &LiveBenchConfig) -> String {
+/// CPU time of this process so far (s): user and system.
+fn cpu_time_s() -> f64 {
+    // SAFETY: getrusage fills the struct it is given; it is zeroed plain data.
+    unsafe {
+        let mut usage: libc::rusage = std::mem::zeroed();
+        if libc::getrusage(libc::RUSAGE_SELF, &mut usage) != 0 {
+            return f64::NAN;
+        }
+        let secs = |t: libc::timeval| t.tv_sec as f64 + 1e-6 * t.tv_usec as f64;
+        secs(usage.ru_utime) + secs(usage.ru_stime)
+    }
+}
+
+type Sent = Arc<Mutex<HashMap<(usize, u64), Instant>>>;
+
+/// The hob index of `…/twin/h{i}/…`.
+fn hob_index(key: &str) -> Option<usize> {
+    key.split('/')
+        .find_map(|part| part.strip_prefix('h').and_then(|i| i.parse().ok()))
+}
+
+async fn measure(
+    scene: &Scene,
+    n: usize,
+    forecast_interval_s: f64,
+    args: &LiveBenchConfig,
+    k: usize,
+) -> Result<LiveRun, LiveError> {
+    let session = SessionOptions::default().open().await?;
+    let prefix = format!("bench{k}/");
+    // The capacity itself is measured: nothing refused or shed.
+    let config = ServeConfig::for_scene(scene.clone())
+        .prefix(prefix.clone())
+        .step_s(args.step)
+        .unlimited()
+        .forecast_interval_s(Some(forecast_interval_s));
+    // Send times of the pan samples measured, by (hob, source time in ms).
+    let sent: Sent = Default::default();
+    let latencies: Arc<Mutex<Vec<f64>>> = Default::default();
+    let measuring = Arc::new(std::sync::atomic::AtomicBool::new(false));
+    // Callbacks: they never block zenoh (a full FIFO would stall the session's publishers).
+    let core_listener = {
+        let (sent, latencies) = (sent.clone(), latencies.clone());
+        session
+            .declare_subscriber(format!("{prefix}twin/*/core_temperature"))
+            .callback(move |s| {
+                let Ok(p) = serde_json::from_slice::<payload::CoreTemperature>(&s.payload().to_bytes()) else {
+                    return;
+                };
+                let Some(hob) = hob_index(s.key_expr().as_str()) else {
+                    return;
+                };
+                let key = (hob, (p.source_time_s * 1e3).round() as u64);
+                if let Some(t) = sent.lock().expect("lock").remove(&key) {
+                    latencies.lock().expect("lock").push(t.elapsed().as_secs_f64());
+                }
+            })
+            .await
+            .map_err(|e| LiveError::zenoh(format!("subscribing to {prefix}twin/*/core_temperature"), e))?
+    };
+    let ages: Arc<Mutex<(Vec<f64>, usize)>> = Default::default();
+    let doneness_listener = {
+        let (ages, measuring) = (ages.clone(), measuring.clone());
+        session
+            .declare_subscriber(format!("{prefix}twin/*/doneness"))
+            .callback(move |s| {
+                if !measuring.load(std::sync::atomic::Ordering::Relaxed) {
+                    return;
+                }
+                let Ok(d) = serde_json::from_slice::<serde_json::Value>(&s.payload().to_bytes()) else {
+                    return;
+                };
+                let time_s = d["time_s"].as_f64();
+                let made_at_s = d["forecast_made_at_s"].as_f64();
+                let mut ages = ages.lock().expect("lock");
+                match (time_s, made_at_s) {
+                    (Some(t), Some(m)) => ages.0.push(t - m),
+                    _ => ages.1 += 1,
+                }
+            })
+            .await
+            .map_err(|e| LiveError::zenoh(format!("subscribing to {prefix}twin/*/doneness"), e))?
+    };
+    let service_started = Instant::now();
+    let (stop_tx, service) = service::spawn(session.clone(), config);
+    // Let the service declare its subscribers before the first sample.
+    tokio::time::sleep(Duration::from_secs(1)).await;
+    let put = |key: String, bytes: Vec<u8>| {
+        let session = session.clone();
+        async move {
+            session
+                .put(key, bytes)
+                .await
+                .map_err(|e| LiveError::zenoh("publishing a bench sample", e))
+        }
+    };
+    // Hob i's samples are sent at its phase within each sample period.
+    let phase_s = |i: usize| SAMPLE_PERIOD_S * i as f64 / n as f64;
+    let start = Instant::now();
+    let total_s = args.warmup + args.seconds;
+    let mut placed = vec![false; n];
+    let mut measured_from: Option<(Instant, f64)> = None;
+    let mut sample = 1u64;
+    while start.elapsed().as_secs_f64() < total_s {
+        let base_s = sample as f64 * SAMPLE_PERIOD_S;
+        for i in 0..n {
+            let at = start + Duration::from_secs_f64(base_s + phase_s(i));
+            if at > Instant::now() + Duration::from_millis(1) {
+                tokio::time::sleep_until(at.into()).await;
+            }
+            let elapsed = start.elapsed().as_secs_f64();
+            if measured_from.is_none() && elapsed >= args.warmup {
+                // The measurement starts: the rounds, the forecasts' ages and the CPU time from
+                // here on.
+                measuring.store(true, std::sync::atomic::Ordering::Relaxed);
+                measured_from = Some((Instant::now(), cpu_time_s()));
+            }
+            let t = base_s + phase_s(i);
+            let key = format!("{prefix}hob/h{i}/");
+            let due = args.warmup <= 0.0 || elapsed >= args.warmup * i as f64 / n as f64;
+            if !placed[i] {
+                if !due {
+                    continue;
+                }
+                placed[i] = true;
+                let first = payload::PanTemperature {
+                    temperature_c: 137.0,
+                    source_time_s: t - 0.25,
+                };
+                put(format!("{key}pan/temperature"), to_json("a bench sample", &first)?).await?;
+                let event = payload::Event {
+                    event: payload::EventKind::Placed,
+                    scene: Some(scene.name.clone()),
+                    source_time_s: t - 0.25,
+                };
+                put(format!("{key}event"), to_json("a bench sample", &event)?).await?;
+            }
+            // The pan as a hob at F2 holds it: 137 °C with a slow ripple.
+            let pan = payload::PanTemperature {
+                temperature_c: 137.0 + 0.5 * (t / 20.0).sin(),
+                source_time_s: t,
+            };
+            let bytes = to_json("a bench sample", &pan)?;
+            if measured_from.is_some() {
+                sent.lock()
+                    .expect("lock")
+                    .insert((i, (t * 1e3).round() as u64), Instant::now());
+            }
+            put(format!("{key}pan/temperature"), bytes).await?;
+        }
+        sample += 1;
+    }
+    // Predictions still in flight arrive within a period or two.
+    tokio::time::sleep(Duration::from_millis(500)).await;
+    let (measured_at, cpu_before) = measured_from.unwrap_or((Instant::now(), cpu_time_s()));
+    let wall_s = measured_at.elapsed().as_secs_f64();
+    let cpu_cores = (cpu_time_s() - cpu_before) / wall_s;
+    let _ = stop_tx.send(());
+    let report = service
+        .await
+        .map_err(|e| LiveError::Invalid(format!("the service task ended abnormally: {e}")))??;
+    drop((core_listener, doneness_listener));
+    // The service's rounds after the measurement began.
+    let from_s = measured_at.duration_since(service_started).as_secs_f64();
+    let mut rounds: Vec<f64> = report
+        .step_wall_s
+        .iter()
+        .zip(&report.step_at_s)
+        .filter(|(_, at)| **at >= from_s)
+        .map(|(w, _)| 1e3 * w)
+        .collect();
+    let period_ms = 1e3 * args.step;
+    let overruns = rounds.iter().filter(|&&w| w > period_ms).count();
+    rounds.sort_by(f64::total_cmp);
+    let mut lat = std::mem::take(&mut *latencies.lock().expect("lock"));
+    lat.sort_by(f64::total_cmp);
+    let (mut age, without_forecast) = std::mem::take(&mut *ages.lock().expect("lock"));
+    age.sort_by(f64::total_cmp);
+    let last = |v: &[f64]| v.last().copied().unwrap_or(f64::NAN);
+    close(&session).await?;
+    Ok(LiveRun {
+        scene: scene.name.clone(),
+        burgers: n,
+        forecast_interval_s,
+        steps: lat.len(),
+        overruns,
+        round_ms: [percentile(&rounds, 0.5), percentile(&rounds, 0.99)],
+        latency_ms: [
+            1e3 * percentile(&lat, 0.5),
+            1e3 * percentile(&lat, 0.99),
+            1e3 * last(&lat),
+        ],
+        forecast_age_s: [percentile(&age, 0.5), percentile(&age, 0.99), last(&age)],
+        without_forecast,
+        cpu_cores,
+    })
+}
+
+/// The Markdown table's heading row.
+pub const TABLE_HEAD: &str = "| scene | burgers | forecasts every (s) | predictions | overruns | round p50 / p99 (ms) | latency p50 / p99 / max (ms) | forecast age p50 / p99 / max (s) | doneness without a forecast | CPU (cores) |\n|---|---|---|---|---|---|---|---|---|---|\n";
+
+/// One run as a Markdown table row.
+pub fn row(r: &LiveRun) -> String {
+    let interval = if r.forecast_interval_s > 0.0 {
+        format!("{}", r.forecast_interval_s)
+    } else {
+        "off".into()
+    };
+    let (age, without) = if r.forecast_interval_s > 0.0 {
+        (
+            format!(
+                "{:.1} / {:.1} / {:.1}",
+                r.forecast_age_s[0], r.forecast_age_s[1], r.forecast_age_s[2]
+            ),
+            r.without_forecast.to_string(),
+        )
+    } else {
+        ("–".into(), "–".into())
+    };
     format!(
-        "#### Live benchmark: {} on one process, one step per {} s (latency: pan sample sent → prediction received, including the hold until the next step)",
-        scene.name, config.step
+        "| {} | {} | {interval} | {} | {} | {:.1} / {:.1} | {:.1} / {:.1} / {:.0} | {age} | {without} | {:.2} |",
+        r.scene,
+        r.burgers,
+        r.steps,
+        r.overruns,
+        r.round_ms[0],
+        r.round_ms[1],
+        r.latency_ms[0],
+        r.latency_ms[1],
+        r.latency_ms[2],
+        r.cpu_cores
+    )
+}
+
+/// The Markdown table of `runs`.
+pub fn table(runs: &[LiveRun]) -> String {
+    let mut out = String::from(TABLE_HEAD);
+    for r in runs {
+        out.push_str(&row(r));
+        out.push('\n');
+    }
+    out
+}
+
+/// The heading of the table.
+pub fn heading(config: &LiveBenchConfig) -> String {
+    format!(
+        "#### Live benchmark: one process, one step per {} s of each hob's clock, {} pan samples per second per hob at \
+         phases spread over the fleet; latency: pan sample sent → its prediction received; overruns: rounds longer \
+         than a step period; CPU: the whole process (service, feeder and Zenoh) per wall second",
+        config.step,
+        1.0 / SAMPLE_PERIOD_S
     )
 }

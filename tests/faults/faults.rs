@@ -484,7 +484,9 @@ async fn a_publisher_that_vanishes_and_returns_is_followed_again() {
     let second = open_publisher().await;
     let t_back = t_gone + gap_s.ceil();
     let (second, t_end) = publish_for(second, t_back, 2.5).await;
-    tokio::time::sleep(Duration::from_millis(500)).await;
+    // Stopped within the stale limit (3 s of the hob's time) of the last sample, which the twin
+    // took as it arrived: its final status is the running twin's.
+    tokio::time::sleep(Duration::from_millis(250)).await;
     stop_tx.send(()).unwrap();
     let (report, a) = service.await.unwrap().unwrap();
     println!(

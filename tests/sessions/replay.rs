@@ -263,6 +263,7 @@ fn a_replayed_measured_pan_reports_the_recorded_pan_temperature_and_power() {
         step_s: 1.0,
         models: Default::default(),
         forecast_interval_s: None,
+        forecasts: None,
     };
     let hob = session.pick_hob(None).unwrap();
     let run = hobtwin::studies::simulate::simulate_replay(&session, &hob, "", &context, |_| {});

@@ -420,6 +420,7 @@ fn the_doneness_state_follows_the_cook() {
         step_s: 1.0,
         models: Default::default(),
         forecast_interval_s: Some(60.0),
+        forecasts: None,
     };
     let mut driver = HobDriver::new("burger-f2");
     let event = |kind: EventKind, t: f64| {

@@ -147,9 +147,12 @@ pub struct StabilityArgs {
 
 #[derive(clap::Args)]
 pub struct LiveArgs {
-    /// Numbers of burgers (hobs) to try, one run each.
-    #[arg(long, value_delimiter = ',', default_values_t = vec![50, 100, 200, 400])]
+    /// Numbers of burgers (hobs) to try.
+    #[arg(long, value_delimiter = ',', default_values_t = vec![1, 100, 400])]
     hobs: Vec<usize>,
+    /// Doneness forecast intervals to try (s of each hob's time); 0: no forecasts.
+    #[arg(long, value_delimiter = ',', default_values_t = vec![0.0, 5.0])]
+    forecasts: Vec<f64>,
     /// Wall seconds measured per run, after the warm-up.
     #[arg(long, default_value_t = 30.0)]
     seconds: f64,
@@ -160,9 +163,9 @@ pub struct LiveArgs {
     /// Model step (s); the service runs in real time.
     #[arg(long, default_value_t = 1.0)]
     step: f64,
-    /// The burger scene.
-    #[arg(long, default_value = "twin-config/burger-f2.toml")]
-    scene: PathBuf,
+    /// The burger scenes (tiers) to try.
+    #[arg(long, value_delimiter = ',', default_values_t = vec!["twin-config/burger-f2.toml".to_string()])]
+    scene: Vec<String>,
     /// Also write the table as Markdown to this file.
     #[arg(long)]
     markdown: Option<PathBuf>,
@@ -210,17 +213,18 @@ pub fn bench(args: BenchArgs) -> Result<()> {
         Some(Study::WorkPrecision(a)) => run_work_precision(a),
         Some(Study::Stability(a)) => run_stability(a),
         Some(Study::Live(a)) => {
-            let scene = Scene::load(&a.scene)?;
+            let scenes = a.scene.iter().map(Scene::load).collect::<Result<Vec<_>, _>>()?;
             let config = live_bench::LiveBenchConfig {
                 hobs: a.hobs,
+                forecast_intervals_s: a.forecasts,
                 seconds: a.seconds,
                 warmup: a.warmup,
                 step: a.step,
             };
-            let table =
-                crate::runtime()?.block_on(live_bench::run(&scene, &config, &mut |line| eprintln!("{line}")))?;
-            emit(&format!("{}\n\n", live_bench::heading(&scene, &config)))?;
-            finish(&table, a.markdown)
+            let runs =
+                crate::runtime()?.block_on(live_bench::run(&scenes, &config, &mut |line| eprintln!("{line}")))?;
+            emit(&format!("{}\n\n", live_bench::heading(&config)))?;
+            finish(&live_bench::table(&runs), a.markdown)
         }
         Some(Study::Record(a)) => {
             let config = record_bench::RecordBenchConfig {

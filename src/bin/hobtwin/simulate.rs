@@ -152,6 +152,7 @@ fn simulate_replay(args: &SimulateArgs) -> Result<()> {
         step_s: r.step,
         models: Default::default(),
         forecast_interval_s: args.forecast_interval,
+        forecasts: None,
     };
     let run = sim::simulate_replay(
         &recording,

@@ -5,8 +5,9 @@ use std::collections::BTreeMap;
 use std::time::Instant;
 
 impl Admission {
-    pub(super) fn new(max_hobs: usize, admit_below_load: f64, period_s: f64) -> Admission {
+    pub(super) fn new(max_hobs: usize, admit_below_load: f64, period_s: f64, threads: usize) -> Admission {
         Admission {
+            threads,
             max_hobs,
             admit_below_load,
             period_s,
@@ -64,15 +65,17 @@ impl Admission {
         );
     }
 
-    /// Learns the cost of a step of `periods` step periods (more than 1 after an overrun) that
-    /// took `wall_s` for `carried` twins, `solve_s` of it in the drivers (each driver's time in
-    /// `apply_times_s`, on two threads); returns how many of the newest twins to shed: none
-    /// unless steps keep overrunning and the twins' measured cost exceeds the period.
+    /// Learns the cost of a round of `periods` step periods (more than 1 after an overrun) that
+    /// took `wall_s` for `stepped` of the `carried` twins, `solve_s` of it in the drivers (each
+    /// driver's time in `apply_times_s`, on one thread per core); returns how many of the newest
+    /// twins to shed: none unless rounds keep overrunning and the twins' measured cost exceeds
+    /// the period.
     pub(super) fn after_step(
         &mut self,
         wall_s: f64,
         solve_s: f64,
         mut apply_times_s: Vec<f64>,
+        stepped: usize,
         carried: usize,
         periods: f64,
     ) -> usize {
@@ -82,13 +85,15 @@ impl Admission {
         } else if wall_s > budget_s {
             self.admissions_per_step = (self.admissions_per_step / 2).max(1);
         }
-        if carried > 0 && !apply_times_s.is_empty() {
+        if stepped > 0 && !apply_times_s.is_empty() {
             // The median driver, so that one twin's model build is not taken for every twin's
-            // cost; plus each twin's share of publishing. Per period: a step after an overrun
-            // catches up several periods at once, which costs more but is not the steady load.
+            // cost, shared by the threads; plus each twin's share of publishing. Per period: a
+            // step after an overrun catches up several periods at once, which costs more but is
+            // not the steady load.
             apply_times_s.sort_unstable_by(f64::total_cmp);
             let median = apply_times_s[apply_times_s.len() / 2];
-            let cost = (0.5 * median + (wall_s - solve_s).max(0.0) / carried as f64) / periods.max(1.0);
+            let threads = stepped.min(self.threads) as f64;
+            let cost = (median / threads + (wall_s - solve_s).max(0.0) / stepped as f64) / periods.max(1.0);
             self.cost_per_twin_s = Some(match self.cost_per_twin_s {
                 Some(old) => 0.7 * old + 0.3 * cost,
                 None => cost,

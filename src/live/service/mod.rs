@@ -2,11 +2,13 @@
 //! advanced in fixed steps aligned to a monotonic clock, publishing its predictions.
 //!
 //! [`run`] takes an open session and a shutdown future, so that a binary, a test or the demo can
-//! drive it. Input samples are parsed and validated on their own tasks and held in an inbox; every
-//! step takes the latest good value of each hob (sample-and-hold), solves all twins off the async
-//! executor, and publishes. A step that ends after the next is due is an overrun: counted,
-//! reported on the status topic, and the skipped time is taken by the next step, so the twin never
-//! drifts from the wall clock.
+//! drive it. Input samples are parsed and validated on zenoh's threads and held in an inbox, and
+//! each wakes the service's loop: a round takes what arrived, steps the twins whose step it
+//! completes (spread over one blocking thread per core) and publishes their predictions at once;
+//! once a step period the round also publishes every status and does the housekeeping. A round
+//! that takes longer than the period is an overrun: counted and reported on the status topic; the
+//! samples that waited are taken next, so the twins stay on the hob's clock. Doneness forecasts
+//! are made on their own threads at the lowest priority ([`crate::live::forecast_pool`]).
 //!
 //! Topics (with `prefix` in front, JSON payloads of [`crate::live::payload`]): inputs
 //! `hob/{id}/pan/temperature`, `hob/{id}/power`, `hob/{id}/setpoint`, `hob/{id}/event`; outputs
@@ -35,6 +37,7 @@ pub use crate::live::driver::InputChoice;
 use crate::live::driver::{
     DriverContext, DriverStep, HobDriver, HobInbox, HobInput, InputMode, InputTopic, ModelCache, MAX_QUEUED_INPUTS,
 };
+use crate::live::forecast_pool::ForecastPool;
 use crate::live::payload::EventKind;
 pub use crate::live::session::{session_config, session_config_with_mode};
 use crate::live::session::{Running, Shutdown};
@@ -87,8 +90,10 @@ pub struct ServeReport {
     pub shed_hobs: u64,
     /// Inputs of refused hobs, not applied to any twin.
     pub dropped_inputs: u64,
-    /// Wall time of each step: taking the inputs, solving every twin, publishing (s).
+    /// Wall time of each round: taking the inputs, stepping the twins they complete, publishing
+    /// (s); and when it began (wall s since the service started).
     pub step_wall_s: Vec<f64>,
+    pub step_at_s: Vec<f64>,
 }
 
 /// `twin/{id}/status`.
@@ -207,6 +212,8 @@ struct Refused {
 /// times in a row, and the twins' measured cost explains it, the newest twins are shed (at most
 /// half at a time, never the last) until the rest are expected to fill that fraction.
 struct Admission {
+    /// Threads the drivers of a round are spread over.
+    threads: usize,
     max_hobs: usize,
     admit_below_load: f64,
     period_s: f64,
@@ -230,6 +237,7 @@ async fn declare_input(
     key: String,
     prefix: String,
     inbox: Inbox,
+    arrived: Arc<tokio::sync::Notify>,
 ) -> Result<zenoh::pubsub::Subscriber<()>, LiveError> {
     session
         .declare_subscriber(key.clone())
@@ -239,8 +247,14 @@ async fn declare_input(
                 return;
             };
             let bytes = sample.payload().to_bytes();
-            let mut inbox = inbox.lock().expect("inbox lock");
-            inbox.entry(id.to_string()).or_default().file(topic, key, &bytes);
+            inbox
+                .lock()
+                .expect("inbox lock")
+                .entry(id.to_string())
+                .or_default()
+                .file(topic, key, &bytes);
+            // Stored as a permit when the loop is busy: nothing that arrives waits for a tick.
+            arrived.notify_one();
         })
         .await
         .map_err(|e| LiveError::zenoh(format!("subscribing to {key}"), e))
@@ -290,12 +304,14 @@ async fn serve(session: &Session, config: ServeConfig, shutdown: Shutdown) -> Re
         config.default_scene
     );
     let inbox: Inbox = Arc::default();
+    // Signalled by the input callbacks: a round steps what arrived.
+    let arrived = Arc::new(tokio::sync::Notify::new());
     let prefix = config.prefix.clone();
     let hobs = &config.hobs;
     let mut subscribers = Vec::new();
     for topic in InputTopic::ALL {
         let key = config.key(&format!("hob/{hobs}/{}", topic.suffix()));
-        subscribers.push(declare_input(session, key, prefix.clone(), inbox.clone()).await?);
+        subscribers.push(declare_input(session, key, prefix.clone(), inbox.clone(), arrived.clone()).await?);
     }
     // Queries are answered by the loop that owns the twins.
     let (query_tx, mut query_rx) = tokio::sync::mpsc::unbounded_channel::<Query>();
@@ -317,6 +333,10 @@ async fn serve(session: &Session, config: ServeConfig, shutdown: Shutdown) -> Re
         step_s: config.step_s,
         models: ModelCache::default(),
         forecast_interval_s: config.forecast_interval_s,
+        forecasts: Some(
+            ForecastPool::start(step_threads())
+                .map_err(|e| LiveError::Invalid(format!("starting the forecast threads: {e}")))?,
+        ),
     };
     let mut twins: BTreeMap<String, HobTwin> = BTreeMap::new();
     let mut report = ServeReport::default();
@@ -324,57 +344,91 @@ async fn serve(session: &Session, config: ServeConfig, shutdown: Shutdown) -> Re
     let start = Instant::now();
     let mut ticker = tokio::time::interval_at(tokio::time::Instant::now() + period, period);
     ticker.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
-    let mut done_ticks: u64 = 0;
-    let mut admission = Admission::new(config.max_hobs, config.admit_below_load, period.as_secs_f64());
+    let mut admission = Admission::new(
+        config.max_hobs,
+        config.admit_below_load,
+        period.as_secs_f64(),
+        step_threads(),
+    );
+    let mut factor = f64::NAN;
     tokio::pin!(shutdown);
     loop {
-        tokio::select! {
+        // A round steps the twins whose inputs arrived, as soon as they arrive (a step waits for no
+        // tick); once a period it also publishes every twin's status and does the housekeeping.
+        let housekeeping = tokio::select! {
             _ = &mut shutdown => break,
             Some(query) = query_rx.recv() => {
                 answer_query(&config, session.zid().to_string(), &twins, query, service_time(start, &config), report.overruns).await;
+                continue;
             }
-            _ = ticker.tick() => {
-                // Ticks due since the last step: more than one means the last step overran.
-                let due = ((start.elapsed().as_secs_f64() / period.as_secs_f64()).floor() as u64).max(done_ticks + 1);
-                let ticks = due - done_ticks;
-                if ticks > 1 {
-                    report.overruns += ticks - 1;
-                    tracing::warn!(missed = ticks - 1, "step overran; the next step takes the skipped time");
-                }
-                done_ticks = due;
-                let dt = ticks as f64 * config.step_s;
-                let now_s = service_time(start, &config);
-                let began = Instant::now();
-                let arrived = take_inbox(&config, session, &inbox, &mut twins, &mut admission, &mut report, now_s).await;
-                let (refused, apply_times_s) = step_all(&mut twins, arrived, &context, period.as_secs_f64()).await;
-                report.rejected_inputs += refused;
-                report.steps += 1;
-                // Simulated time per wall time spent solving: the headroom over real time.
-                let solve_s = began.elapsed().as_secs_f64();
-                let factor = if solve_s > 0.0 { dt / solve_s } else { f64::INFINITY };
-                publish_all(&config, session, &mut twins, now_s, report.overruns, factor).await;
-                let wall_s = began.elapsed().as_secs_f64();
-                report.step_wall_s.push(wall_s);
-                let shed = admission.after_step(wall_s, solve_s, apply_times_s, twins.len(), ticks as f64);
-                if shed > 0 {
-                    shed_newest(&mut twins, &mut admission, shed, wall_s);
-                    report.shed_hobs += shed as u64;
-                }
-                publish_refused(&config, session, &mut admission, now_s, report.overruns).await;
-                twins.retain(|_, h| !h.driver.removed && h.last_input.elapsed().as_secs_f64() < config.idle_timeout_s);
-                admission.refused.retain(|_, r| r.last_input.elapsed().as_secs_f64() < config.idle_timeout_s);
-                report.hobs_served = report.hobs_served.max(twins.len());
-            }
+            _ = arrived.notified() => false,
+            _ = ticker.tick() => true,
+        };
+        let now_s = service_time(start, &config);
+        let began = Instant::now();
+        let inputs = take_inbox(&config, session, &inbox, &mut twins, &mut admission, &mut report, now_s).await;
+        let stepped = step_all(&mut twins, inputs, &context, period.as_secs_f64()).await;
+        report.rejected_inputs += stepped.refused;
+        let solve_s = began.elapsed().as_secs_f64();
+        if stepped.drivers > 0 {
+            report.steps += 1;
+            // Simulated time per wall time spent solving: the headroom over real time.
+            factor = if solve_s > 0.0 {
+                config.step_s / solve_s
+            } else {
+                f64::INFINITY
+            };
         }
+        publish_predictions(&config, session, &mut twins).await;
+        if housekeeping {
+            publish_statuses(&config, session, &twins, now_s, report.overruns, factor).await;
+        }
+        let wall_s = began.elapsed().as_secs_f64();
+        if stepped.drivers == 0 && !housekeeping {
+            continue;
+        }
+        report.step_wall_s.push(wall_s);
+        report.step_at_s.push(began.duration_since(start).as_secs_f64());
+        // A round longer than the period kept the next samples waiting past their step: the twins
+        // fell behind the wall clock.
+        let periods = wall_s / period.as_secs_f64();
+        if periods > 1.0 {
+            report.overruns += periods.floor() as u64;
+            tracing::warn!(
+                wall_s,
+                "a round overran the step period; the samples waiting are taken next"
+            );
+        }
+        let shed = admission.after_step(
+            wall_s,
+            solve_s,
+            stepped.apply_times_s,
+            stepped.drivers,
+            twins.len(),
+            1.0,
+        );
+        if shed > 0 {
+            shed_newest(&mut twins, &mut admission, shed, wall_s);
+            report.shed_hobs += shed as u64;
+        }
+        if housekeeping {
+            publish_refused(&config, session, &mut admission, now_s, report.overruns).await;
+            twins.retain(|_, h| !h.driver.removed && h.last_input.elapsed().as_secs_f64() < config.idle_timeout_s);
+            admission
+                .refused
+                .retain(|_, r| r.last_input.elapsed().as_secs_f64() < config.idle_timeout_s);
+        }
+        report.hobs_served = report.hobs_served.max(twins.len());
     }
     // Final status, then undeclare the inputs.
-    publish_all(
+    publish_predictions(&config, session, &mut twins).await;
+    publish_statuses(
         &config,
         session,
-        &mut twins,
+        &twins,
         service_time(start, &config),
         report.overruns,
-        0.0,
+        factor,
     )
     .await;
     drop(queryable);
@@ -535,16 +589,30 @@ async fn take_inbox(
     arrived
 }
 
-/// Applies each hob's new inputs to its driver, stepping its twin, off the async executor on two
-/// blocking threads.
-/// Returns how many inputs the drivers refused, and the wall time each driver that already had a
-/// twin took.
+/// What a round's stepping did.
+struct Stepped {
+    /// Inputs the drivers refused.
+    refused: u64,
+    /// Drivers that had inputs to apply.
+    drivers: usize,
+    /// Wall time (s) each driver that already had a twin took.
+    apply_times_s: Vec<f64>,
+}
+
+/// Threads a round's drivers are spread over: one per core.
+fn step_threads() -> usize {
+    static THREADS: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
+    *THREADS.get_or_init(|| std::thread::available_parallelism().map_or(2, |n| n.get()))
+}
+
+/// Applies each hob's new inputs to its driver, stepping its twin, off the async executor on one
+/// blocking thread per core.
 async fn step_all(
     twins: &mut BTreeMap<String, HobTwin>,
     arrived: Vec<(String, Vec<HobInput>)>,
     context: &DriverContext,
     period_s: f64,
-) -> (u64, Vec<f64>) {
+) -> Stepped {
     let mut arrived: HashMap<String, Vec<HobInput>> = arrived.into_iter().collect();
     let mut jobs: Vec<(String, HobDriver, Vec<HobInput>)> = Vec::new();
     let mut refused = 0;
@@ -568,12 +636,16 @@ async fn step_all(
         let placeholder = HobDriver::new(&hob.driver.scene);
         jobs.push((id.clone(), std::mem::replace(&mut hob.driver, placeholder), inputs));
     }
+    let drivers = jobs.len();
+    let mut apply_times_s = Vec::with_capacity(drivers);
     if jobs.is_empty() {
-        return (refused, Vec::new());
+        return Stepped {
+            refused,
+            drivers,
+            apply_times_s,
+        };
     }
-    let half = jobs.len().div_ceil(2);
-    let second: Vec<_> = jobs.split_off(half);
-    let mut apply_times_s = Vec::with_capacity(jobs.len() + second.len());
+    let per_thread = drivers.div_ceil(step_threads());
     let run = |batch: Vec<(String, HobDriver, Vec<HobInput>)>| {
         let context = context.clone();
         tokio::task::spawn_blocking(move || {
@@ -594,9 +666,13 @@ async fn step_all(
                 .collect::<Vec<_>>()
         })
     };
-    let (a, b) = tokio::join!(run(jobs), run(second));
-    for batch in [a, b] {
-        let batch = match batch {
+    let mut batches = Vec::new();
+    while !jobs.is_empty() {
+        let rest = jobs.split_off(per_thread.min(jobs.len()));
+        batches.push(run(std::mem::replace(&mut jobs, rest)));
+    }
+    for batch in batches {
+        let batch = match batch.await {
             Ok(batch) => batch,
             Err(e) => {
                 tracing::error!("twin step task: {e}");
@@ -613,7 +689,11 @@ async fn step_all(
             }
         }
     }
-    (refused, apply_times_s)
+    Stepped {
+        refused,
+        drivers,
+        apply_times_s,
+    }
 }
 
 fn status_of(hob: &HobTwin, service: &str, now_s: f64, stale_after_s: f64, overruns: u64, factor: f64) -> Status {
@@ -682,13 +762,13 @@ mod tests {
 
     #[test]
     fn admission_refuses_beyond_max_hobs_and_beyond_the_load_limit() {
-        let mut admission = Admission::new(3, 0.7, 1.0);
+        let mut admission = Admission::new(3, 0.7, 1.0, 2);
         // Before any step is measured, only the count limits.
         assert!(admission.room(2).is_ok());
         let full = admission.room(3).unwrap_err();
         assert!(full.contains("at most 3 twins (max_hobs)"), "{full}");
         // Two twins at 0.3 s each: a third would take 0.9 of the period.
-        assert_eq!(admission.after_step(0.6, 0.6, vec![0.6, 0.6], 2, 1.0), 0);
+        assert_eq!(admission.after_step(0.6, 0.6, vec![0.6, 0.6], 2, 2, 1.0), 0);
         let busy = admission.room(2).unwrap_err();
         assert!(busy.contains("no headroom"), "{busy}");
         assert!(admission.room(1).is_ok(), "a second twin fits: 0.6 of the period");
@@ -696,7 +776,7 @@ mod tests {
 
     #[test]
     fn new_twins_are_taken_on_a_few_a_step_as_the_steps_leave_room() {
-        let mut admission = Admission::new(1000, 0.7, 1.0);
+        let mut admission = Admission::new(1000, 0.7, 1.0, 2);
         let take_on = |a: &mut Admission| {
             a.admitted_this_step = 0;
             while a.may_take_on_now() {
@@ -707,54 +787,54 @@ mod tests {
         assert_eq!(take_on(&mut admission), FIRST_ADMISSIONS_PER_STEP);
         // A step that used less than half of the 0.7 s budget doubles it, one within the budget
         // keeps it, one beyond halves it; never below one.
-        admission.after_step(0.2, 0.2, vec![0.001; 10], 10, 1.0);
+        admission.after_step(0.2, 0.2, vec![0.001; 10], 10, 10, 1.0);
         assert_eq!(take_on(&mut admission), 2 * FIRST_ADMISSIONS_PER_STEP);
-        admission.after_step(0.5, 0.5, vec![0.001; 10], 10, 1.0);
+        admission.after_step(0.5, 0.5, vec![0.001; 10], 10, 10, 1.0);
         assert_eq!(take_on(&mut admission), 2 * FIRST_ADMISSIONS_PER_STEP);
         for _ in 0..20 {
-            admission.after_step(0.8, 0.8, vec![0.001; 10], 10, 1.0);
+            admission.after_step(0.8, 0.8, vec![0.001; 10], 10, 10, 1.0);
         }
         assert_eq!(take_on(&mut admission), 1);
-        let unlimited = Admission::new(1000, f64::INFINITY, 1.0);
+        let unlimited = Admission::new(1000, f64::INFINITY, 1.0, 2);
         assert!(unlimited.may_take_on_now());
     }
 
     #[test]
     fn admission_sheds_the_excess_only_after_steps_keep_overrunning() {
-        let mut admission = Admission::new(1000, 0.7, 1.0);
+        let mut admission = Admission::new(1000, 0.7, 1.0, 2);
         // 100 twins at 20 ms each (two threads: 10 ms of wall each), twice the period.
-        let step = |a: &mut Admission| a.after_step(2.0, 1.0, vec![0.02; 100], 100, 1.0);
+        let step = |a: &mut Admission| a.after_step(2.0, 1.0, vec![0.02; 100], 100, 100, 1.0);
         assert_eq!(step(&mut admission), 0);
         let shed = step(&mut admission);
         // A twin costs 10 ms of wall per step plus its 10 ms share of publishing: 35 fit in 0.7 s,
         // but at most half go at once.
         assert_eq!(shed, 50, "shed towards the load limit, half at most");
-        let mut admission = Admission::new(1000, 0.7, 1.0);
+        let mut admission = Admission::new(1000, 0.7, 1.0, 2);
         // Overruns the twins' cost does not explain (20 × (4 + 40) ms = 0.88 s of a 1 s period:
         // the rest of the 1.2 s went elsewhere) shed nothing.
-        let step = |a: &mut Admission| a.after_step(1.2, 0.4, vec![0.008; 20], 20, 1.0);
+        let step = |a: &mut Admission| a.after_step(1.2, 0.4, vec![0.008; 20], 20, 20, 1.0);
         for _ in 0..4 {
             assert_eq!(step(&mut admission), 0);
         }
         // A step within the period resets the count.
-        let mut admission = Admission::new(1000, 0.7, 1.0);
+        let mut admission = Admission::new(1000, 0.7, 1.0, 2);
         step(&mut admission);
-        assert_eq!(admission.after_step(0.5, 0.5, vec![0.01; 100], 100, 1.0), 0);
+        assert_eq!(admission.after_step(0.5, 0.5, vec![0.01; 100], 100, 100, 1.0), 0);
         assert_eq!(step(&mut admission), 0);
         // The last twin is never shed; without a load limit nothing is.
-        let mut one = Admission::new(1000, 0.7, 1.0);
+        let mut one = Admission::new(1000, 0.7, 1.0, 2);
         for _ in 0..5 {
-            assert_eq!(one.after_step(5.0, 5.0, vec![5.0], 1, 1.0), 0);
+            assert_eq!(one.after_step(5.0, 5.0, vec![5.0], 1, 1, 1.0), 0);
         }
-        let mut unlimited = Admission::new(1000, f64::INFINITY, 1.0);
+        let mut unlimited = Admission::new(1000, f64::INFINITY, 1.0, 2);
         for _ in 0..5 {
-            assert_eq!(unlimited.after_step(2.0, 1.0, vec![0.02; 100], 100, 1.0), 0);
+            assert_eq!(unlimited.after_step(2.0, 1.0, vec![0.02; 100], 100, 100, 1.0), 0);
         }
         // Steps that overrun while catching up, at a cost per period the service can carry:
         // 100 twins at 3 ms per period, the steps 4 periods long after an admission burst.
-        let mut catching_up = Admission::new(1000, 0.7, 1.0);
+        let mut catching_up = Admission::new(1000, 0.7, 1.0, 2);
         for _ in 0..5 {
-            assert_eq!(catching_up.after_step(2.0, 1.6, vec![0.016; 100], 100, 4.0), 0);
+            assert_eq!(catching_up.after_step(2.0, 1.6, vec![0.016; 100], 100, 100, 4.0), 0);
         }
     }
 

@@ -66,18 +66,13 @@ pub(super) async fn put_json(session: &Session, key: String, value: &impl Serial
     }
 }
 
-pub(super) async fn publish_all(
+/// Publishes the predictions of each twin's newest step since the last call.
+pub(super) async fn publish_predictions(
     config: &ServeConfig,
     session: &Session,
     twins: &mut BTreeMap<String, HobTwin>,
-    now_s: f64,
-    overruns: u64,
-    factor: f64,
 ) {
-    let service = session.zid().to_string();
     for (id, hob) in twins.iter_mut() {
-        let status = status_of(hob, &service, now_s, config.stale_after_s, overruns, factor);
-        put_json(session, config.key(&format!("twin/{id}/status")), &status).await;
         // Predictions only for a new step of a placed product (a power-driven pan preheating
         // cooks nothing yet).
         let Some(step) = hob.fresh.take() else { continue };
@@ -90,6 +85,22 @@ pub(super) async fn publish_all(
                 tracing::warn!("publishing {key}: {e}");
             }
         }
+    }
+}
+
+/// Publishes every twin's status.
+pub(super) async fn publish_statuses(
+    config: &ServeConfig,
+    session: &Session,
+    twins: &BTreeMap<String, HobTwin>,
+    now_s: f64,
+    overruns: u64,
+    factor: f64,
+) {
+    let service = session.zid().to_string();
+    for (id, hob) in twins {
+        let status = status_of(hob, &service, now_s, config.stale_after_s, overruns, factor);
+        put_json(session, config.key(&format!("twin/{id}/status")), &status).await;
     }
 }
 
