@@ -79,3 +79,213 @@ pub fn run(scene: &Scene, at: f64, pan: f64, repeats: usize, flip_at: &[f64]) ->
         100.0 * median / effective
     ))
 }
+
+/// One state of the benchmark's set: a product scene cooked on a pan held at `pan_c` to `at_s`
+/// after placement, turned over at `flip_at_s`, taken off at `removed_at_s`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ForecastState {
+    pub scene: String,
+    pub pan_c: f64,
+    pub at_s: f64,
+    pub flip_at_s: Option<f64>,
+    pub removed_at_s: Option<f64>,
+}
+
+impl ForecastState {
+    /// "burger-f5, pan 200 °C, 330 s (turned at 300 s)".
+    pub fn describe(&self) -> String {
+        let mut s = format!("{}, pan {} °C, {} s", self.scene, self.pan_c, self.at_s);
+        if let Some(f) = self.flip_at_s {
+            s.push_str(&format!(", turned at {f} s"));
+        }
+        if let Some(r) = self.removed_at_s {
+            s.push_str(&format!(", resting since {r} s"));
+        }
+        s
+    }
+}
+
+/// The states the forecast engines are compared on (issue #22): F2 and F5, burger and gel, before
+/// and after a turn, during a rest; 21 in all. The scenes are the shipped ones, by name.
+pub fn state_set() -> Vec<ForecastState> {
+    let mut out = Vec::new();
+    let state = |scene: &str, pan_c: f64, at_s: f64, flip: Option<f64>, removed: Option<f64>| ForecastState {
+        scene: scene.to_string(),
+        pan_c,
+        at_s,
+        flip_at_s: flip,
+        removed_at_s: removed,
+    };
+    for (scene, pan_c) in [("burger-f2", 137.0), ("burger-f5", 200.0)] {
+        for at in [60.0, 120.0, 240.0] {
+            out.push(state(scene, pan_c, at, None, None));
+        }
+        out.push(state(scene, pan_c, 330.0, Some(300.0), None));
+        out.push(state(scene, pan_c, 420.0, Some(300.0), None));
+        out.push(state(scene, pan_c, 500.0, Some(300.0), Some(480.0)));
+    }
+    out.push(state("burger-f2", 137.0, 360.0, None, None));
+    for (scene, pan_c) in [("gel-f2", 137.0), ("gel-f5", 200.0)] {
+        out.push(state(scene, pan_c, 120.0, None, None));
+        out.push(state(scene, pan_c, 240.0, None, None));
+        out.push(state(scene, pan_c, 330.0, Some(300.0), None));
+        out.push(state(scene, pan_c, 420.0, Some(300.0), Some(400.0)));
+    }
+    out
+}
+
+/// A twin of `scene` on a pan held at the state's temperature, brought to the state in the live
+/// twin's one-second steps, with its doneness tracker and the held inputs.
+pub fn prepare(scene: &Scene, state: &ForecastState) -> Result<(Twin, doneness::DonenessTracker, Inputs), TwinError> {
+    let mut twin = Twin::new(scene.with_measured_pan(state.pan_c))?;
+    twin.place_product()?;
+    let mut tracker = doneness::DonenessTracker::new(&scene.doneness, &twin);
+    tracker.update(&twin);
+    let inputs = Inputs {
+        pan_temperature_k: Some(state.pan_c + ZERO_CELSIUS_K),
+        ..Default::default()
+    };
+    let events = [(state.flip_at_s, false), (state.removed_at_s, true)];
+    let mut done = [false; 2];
+    while twin.outputs().time_s < state.at_s - 1e-9 {
+        twin.step(1.0f64.min(state.at_s - twin.outputs().time_s), &inputs)?;
+        tracker.update(&twin);
+        for (k, (at, removal)) in events.iter().enumerate() {
+            if let (Some(at), false) = (at, done[k]) {
+                if twin.outputs().time_s >= at - 1e-9 {
+                    done[k] = true;
+                    if *removal {
+                        twin.remove_product()?;
+                    } else {
+                        twin.flip_product()?;
+                    }
+                }
+            }
+        }
+    }
+    Ok((twin, tracker, inputs))
+}
+
+/// Whether a candidate's time agrees with the reference's: both absent, or within 1 % of the
+/// reference time (since placement) or 5 s, whichever is larger.
+pub fn agrees(reference: Option<f64>, candidate: Option<f64>) -> bool {
+    match (reference, candidate) {
+        (None, None) => true,
+        (Some(r), Some(c)) => (c - r).abs() <= (0.01 * r.abs()).max(5.0),
+        _ => false,
+    }
+}
+
+/// The times a forecast gives, by name, for the comparison.
+pub fn forecast_times(f: &doneness::Forecast) -> Vec<(&'static str, Option<f64>)> {
+    let rest = f.rest_now.as_ref();
+    vec![
+        ("core", f.core.at_s),
+        ("core earliest", f.core.earliest_s),
+        ("core latest", f.core.latest_s),
+        ("cold spot", f.cold_spot.at_s),
+        ("cold spot earliest", f.cold_spot.earliest_s),
+        ("cold spot latest", f.cold_spot.latest_s),
+        ("safe", f.safe.at_s),
+        ("remove at", f.remove_at_s),
+        ("rest: cold spot peak at", rest.map(|r| r.cold_spot_peak_at_s)),
+        ("rest: cold spot at", rest.and_then(|r| r.cold_spot_at_s)),
+    ]
+}
+
+/// Times the reference forecast (the full fork) on every state of [`state_set`], `repeats` times
+/// each; loads the scenes from `scenes_dir` by name. The Markdown table, a row per state.
+pub fn run_set(scenes_dir: &std::path::Path, repeats: usize, log: &mut dyn FnMut(&str)) -> Result<String, TwinError> {
+    if repeats == 0 {
+        return Err(TwinError::InvalidInput(
+            "the forecast benchmark needs at least 1 repeat".into(),
+        ));
+    }
+    let fmt = |t: Option<f64>| t.map_or("–".to_string(), |t| format!("{t:.0}"));
+    let mut table = String::from(
+        "| # | state | core at (s) | range (s) | cold spot at (s) | safe at (s) | remove at (s) | rest: cold-spot peak (°C at s) | full fork (ms) | Newton |\n|---|---|---|---|---|---|---|---|---|---|\n",
+    );
+    let mut walls_all = Vec::new();
+    let mut loaded: std::collections::BTreeMap<String, Scene> = Default::default();
+    for (k, state) in state_set().iter().enumerate() {
+        if !loaded.contains_key(&state.scene) {
+            let path = scenes_dir.join(format!("{}.toml", state.scene));
+            loaded.insert(state.scene.clone(), Scene::load(&path)?);
+        }
+        let scene = &loaded[&state.scene];
+        let (twin, tracker, inputs) = prepare(scene, state)?;
+        let mut walls = Vec::new();
+        let mut last = None;
+        for _ in 0..repeats {
+            let started = std::time::Instant::now();
+            last = Some(doneness::forecast(&twin, &tracker, &inputs)?);
+            walls.push(started.elapsed().as_secs_f64());
+        }
+        walls.sort_by(f64::total_cmp);
+        let median = walls[walls.len() / 2];
+        walls_all.push((state.scene.clone(), state.flip_at_s.is_some(), median));
+        let f = last.expect("at least one repeat");
+        let rest = f.rest_now.map_or("–".to_string(), |r| {
+            format!("{:.2} at {:.0}", r.cold_spot_peak_c, r.cold_spot_peak_at_s)
+        });
+        let row = format!(
+            "| {} | {} | {} | {} | {} | {} | {} | {rest} | {:.0} | {} |\n",
+            k + 1,
+            state.describe(),
+            fmt(f.core.at_s),
+            match (f.core.earliest_s, f.core.latest_s) {
+                (None, None) => "–".to_string(),
+                (lo, hi) => format!("{}–{}", fmt(lo), fmt(hi)),
+            },
+            fmt(f.cold_spot.at_s),
+            fmt(f.safe.at_s),
+            fmt(f.remove_at_s),
+            1e3 * median,
+            f.newton_iterations
+        );
+        log(row.trim_end());
+        table.push_str(&row);
+    }
+    let mut all: Vec<f64> = walls_all.iter().map(|w| w.2).collect();
+    all.sort_by(f64::total_cmp);
+    table.push_str(&format!(
+        "\nFull fork over the {} states: median {:.0} ms, {:.0}–{:.0} ms (median of {repeats} per state).\n",
+        all.len(),
+        1e3 * all[all.len() / 2],
+        1e3 * all[0],
+        1e3 * all[all.len() - 1]
+    ));
+    Ok(table)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_state_set_covers_what_the_comparison_asks_for() {
+        let set = state_set();
+        assert!(set.len() >= 20, "{} states", set.len());
+        for scene in ["burger-f2", "burger-f5", "gel-f2", "gel-f5"] {
+            let of: Vec<_> = set.iter().filter(|s| s.scene == scene).collect();
+            assert!(of.iter().any(|s| s.flip_at_s.is_none()), "{scene}: before a turn");
+            assert!(
+                of.iter().any(|s| s.flip_at_s.is_some() && s.removed_at_s.is_none()),
+                "{scene}: after a turn"
+            );
+            assert!(of.iter().any(|s| s.removed_at_s.is_some()), "{scene}: resting");
+        }
+        let mut described: Vec<String> = set.iter().map(ForecastState::describe).collect();
+        described.sort();
+        described.dedup();
+        assert_eq!(described.len(), set.len(), "no state twice");
+    }
+
+    #[test]
+    fn times_agree_within_one_percent_or_five_seconds() {
+        assert!(agrees(None, None));
+        assert!(!agrees(Some(800.0), None) && !agrees(None, Some(800.0)));
+        assert!(agrees(Some(800.0), Some(807.9)) && !agrees(Some(800.0), Some(808.1)));
+        assert!(agrees(Some(100.0), Some(104.9)) && !agrees(Some(100.0), Some(105.1)));
+    }
+}

@@ -204,6 +204,17 @@ pub struct ForecastArgs {
     /// Turn the product over at these times since placement (s), before `--at`.
     #[arg(long, value_delimiter = ',')]
     flip_at: Vec<f64>,
+    /// Instead of one state: the set of 21 states the forecast engines are compared on (F2 and
+    /// F5, burger and gel, before and after a turn, resting), the shipped scenes loaded from
+    /// `--scenes-dir`; a table with a row per state.
+    #[arg(long)]
+    states: bool,
+    /// Where the shipped scenes are, for `--states`.
+    #[arg(long, default_value = "twin-config")]
+    scenes_dir: PathBuf,
+    /// Also write the `--states` table as Markdown to this file.
+    #[arg(long)]
+    markdown: Option<PathBuf>,
 }
 
 pub fn bench(args: BenchArgs) -> Result<()> {
@@ -233,6 +244,10 @@ pub fn bench(args: BenchArgs) -> Result<()> {
                 hobs: a.hobs,
             };
             let table = crate::runtime()?.block_on(record_bench::run(&config, &mut |line| eprintln!("{line}")))?;
+            finish(&table, a.markdown)
+        }
+        Some(Study::Forecast(a)) if a.states => {
+            let table = forecast_bench::run_set(&a.scenes_dir, a.repeats, &mut |line| eprintln!("{line}"))?;
             finish(&table, a.markdown)
         }
         Some(Study::Forecast(a)) => {
