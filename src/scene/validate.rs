@@ -150,8 +150,9 @@ impl Scene {
             if self.mesh.column {
                 c.fail(
                     "mesh.column",
-                    "a column (the 1D tier) has no shrinkage to solve: a narrow column's layers shrink against their \
-                     neighbours, not against the disc (docs/model.md); remove [mechanics] or the column"
+                    "a column scene cannot shrink: the 2D twin, which runs a column scene live, would shrink a narrow \
+                     column's layers against their neighbours, not against the disc (the 1D solver's plate on the \
+                     disc's axis is built in code, for the forecasts; docs/model.md); remove [mechanics] or the column"
                         .into(),
                 );
             }

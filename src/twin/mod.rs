@@ -410,7 +410,7 @@ impl Model {
 
     /// Water concentration (kg/m³) at a product node, from the unknowns or the fixed initial value.
     #[inline]
-    fn water_at(&self, u: &[f64], node: usize) -> f64 {
+    pub(crate) fn water_at(&self, u: &[f64], node: usize) -> f64 {
         match &self.moisture {
             Some(m) => u[m.water_dof_offset + node - self.mesh.product_nodes.start],
             None => self.initial_water_kg_m3,

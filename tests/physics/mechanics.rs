@@ -334,3 +334,107 @@ fn reusing_the_tangent_reaches_the_same_equilibrium_with_fewer_factorizations() 
     assert!(largest < 1e-9, "equilibria differ by {largest} m");
     assert!(reused < full, "reuse {reused} vs full Newton {full} factorisations");
 }
+
+/// Goal: on the axis of a disk 20 times wider than thick, the 2D equilibrium is the plate's
+/// (`hobtwin::physics::solid::plate`): with a growth that varies through the thickness only (a
+/// crust shrunk hard at the bottom), the in-plane stretch at the first node column off the axis
+/// and each centre-line element's axial stretch agree with the plate solved on the same
+/// quadrature points to within 0.1 %.
+#[test]
+fn the_axis_of_a_wide_disk_deforms_as_the_plate() {
+    use hobtwin::fem::element::lagrange3;
+    use hobtwin::physics::solid::plate::{solve_plate, PlateLayer};
+    let (radius, height) = (0.2, 0.01);
+    let mesh = Mesh::build(
+        &Geometry {
+            product_radius_m: radius,
+            product_height_m: height,
+            pan: None,
+        },
+        &MeshSpec {
+            product_radial: 24,
+            product_axial: 6,
+            product_axial_grading: 2.0,
+            product_radial_grading: 1.0,
+            pan_outer_radial: 1,
+            pan_axial: 1,
+            column: false,
+        },
+    );
+    let solid = SolidModel::new(&mesh).unwrap();
+    let nodes = product_nodes(&mesh);
+    let theta = |z: f64| 0.78 + 0.22 * (z / height).powi(2);
+    let growth: Vec<f64> = nodes.iter().map(|&[_, z]| theta(z)).collect();
+    let temperature = vec![300.0; nodes.len()];
+    let mut u = vec![0.0; solid.displacement_len()];
+    let mut work = solid.work();
+    let settings = NewtonSettings {
+        tolerance_m: 1e-12,
+        max_iterations: 40,
+        reuse_tangent: false,
+    };
+    let ones = vec![1.0; nodes.len()];
+    solid
+        .solve_continued(&LAW, &ones, &growth, &temperature, &mut u, &mut work, settings)
+        .unwrap();
+    // The centre line and the first node column off it, bottom to top.
+    let column = |r: f64| {
+        let mut k: Vec<usize> = (0..nodes.len()).filter(|&k| (nodes[k][0] - r).abs() < 1e-12).collect();
+        k.sort_by(|&a, &b| nodes[a][1].total_cmp(&nodes[b][1]));
+        k
+    };
+    let mut radii: Vec<f64> = nodes.iter().map(|n| n[0]).collect();
+    radii.sort_by(f64::total_cmp);
+    radii.dedup_by(|a, b| (*a - *b).abs() < 1e-12);
+    let (axis, off_axis) = (column(0.0), column(radii[1]));
+    // The plate on the centre line's quadrature points (3 per Q9 element along z).
+    let gauss = [
+        (-(0.6f64).sqrt(), 5.0 / 9.0),
+        (0.0, 8.0 / 9.0),
+        ((0.6f64).sqrt(), 5.0 / 9.0),
+    ];
+    let mut layers = Vec::new();
+    for e in axis.windows(3).step_by(2) {
+        let (za, zb) = (nodes[e[0]][1], nodes[e[2]][1]);
+        for (xi, w) in gauss {
+            let n = lagrange3(xi);
+            let g: f64 = (0..3).map(|a| n[a] * growth[e[a]]).sum();
+            layers.push(PlateLayer {
+                growth: g,
+                shear_pa: 40e3,
+                weight_m: w * 0.5 * (zb - za),
+            });
+        }
+    }
+    let plate = solve_plate(&layers, LAW.bulk_pa, None).unwrap();
+    let r1 = radii[1];
+    for &k in &off_axis {
+        let lr = 1.0 + u[2 * k] / r1;
+        assert!(
+            (lr / plate.in_plane_stretch - 1.0).abs() < 1e-3,
+            "λ_r at z = {:.2} mm: 2D {lr:.5}, plate {:.5}",
+            1e3 * nodes[k][1],
+            plate.in_plane_stretch
+        );
+    }
+    for (e, nodes_e) in axis.windows(3).step_by(2).enumerate() {
+        let (a, b) = (nodes_e[0], nodes_e[2]);
+        let two_d = ((nodes[b][1] + u[2 * b + 1]) - (nodes[a][1] + u[2 * a + 1])) / (nodes[b][1] - nodes[a][1]);
+        let weights: f64 = layers[3 * e..3 * e + 3].iter().map(|l| l.weight_m).sum();
+        let plate_e: f64 = (0..3)
+            .map(|g| plate.axial_stretch[3 * e + g] * layers[3 * e + g].weight_m)
+            .sum::<f64>()
+            / weights;
+        assert!(
+            (two_d / plate_e - 1.0).abs() < 1e-3,
+            "element {e} on the axis: λ_z 2D {two_d:.5}, plate {plate_e:.5}"
+        );
+    }
+    println!(
+        "plate λ_r {:.5}; 2D at r = {:.1} mm {:.5} (bottom) – {:.5} (top)",
+        plate.in_plane_stretch,
+        1e3 * r1,
+        1.0 + u[2 * off_axis[0]] / r1,
+        1.0 + u[2 * off_axis[off_axis.len() - 1]] / r1
+    );
+}

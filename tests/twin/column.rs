@@ -192,15 +192,25 @@ fn a_column_scene_runs_on_the_1d_solver_offline() {
     assert_eq!(sim.unknowns, lean.unknowns(), "the 1D solver's unknowns");
     let q9 = hobtwin::studies::simulate::simulate_with_forecasts(&scene, None, |_| {}).unwrap();
     assert_ne!(sim.unknowns, q9.unknowns, "not the Q9 column's");
-    // A scene with mechanics is not a column: refused with the reason.
+    // Built in code with mechanics, the column shrinks (as the disc's axis); a scene file asking
+    // for a shrinking column is refused with the reason, since the live 2D twin would solve it
+    // as a narrow column.
     let mut with_mechanics = column_scene("burger-f2");
     with_mechanics.mechanics = Scene::load(std::path::Path::new("twin-config/burger-f2.toml"))
         .unwrap()
         .mechanics;
-    let err = hobtwin::studies::simulate::simulate(&with_mechanics, |_| {})
-        .unwrap_err()
-        .to_string();
-    assert!(err.contains("mechanics"), "{err}");
+    let shrunk = hobtwin::studies::simulate::simulate(&with_mechanics, |_| {}).unwrap();
+    let shrinkage = shrunk.rows.last().and_then(|r| r.outputs.shrinkage_pct);
+    assert!(shrinkage.is_some_and(|s| s > 1.0), "{shrinkage:?}");
+    let text = std::fs::read_to_string("twin-config/burger-f2.toml").unwrap().replacen(
+        "[mesh]\n",
+        "[mesh]\ncolumn = true\n",
+        1,
+    );
+    let path = common::temp_path("shrinking-column.toml");
+    std::fs::write(&path, text).unwrap();
+    let err = Scene::load(&path).unwrap_err().to_string();
+    assert!(err.contains("mesh.column") && err.contains("mechanics"), "{err}");
 }
 
 #[test]
@@ -272,4 +282,167 @@ fn the_1d_solver_refuses_bad_inputs_and_a_second_placement() {
     }
     twin.place_product().unwrap();
     assert!(matches!(twin.place_product(), Err(hobtwin::TwinError::AlreadyPlaced)));
+}
+
+/// Goal: with the burger's `[mechanics]`, the 1D solver shrinks the column as the disc's axis (a
+/// plate: one in-plane stretch, each layer free along z; `physics::solid::plate`) and, on a
+/// measured pan, follows the 2D twin's core within 0.2 °C and z2mm within 0.1 °C over 900 s,
+/// where the rigid column falls more than 2 °C behind; the axis's thickness agrees within 0.5 %.
+#[test]
+fn the_shrinking_column_follows_the_2d_twins_axis() {
+    use hobtwin::physics::material::ZERO_CELSIUS_K;
+    use hobtwin::twin::column::{ColumnModel, ColumnTwin};
+    use hobtwin::twin::{Inputs, Twin};
+    let pan = 137.0;
+    let scene = Scene::load(std::path::Path::new("twin-config/burger-f2.toml"))
+        .unwrap()
+        .with_measured_pan(pan);
+    let mut twin = Twin::new(scene.clone()).unwrap();
+    let column_of = |mechanics: bool| {
+        let mut s = scene.clone();
+        s.mesh.column = true;
+        if !mechanics {
+            s.mechanics = None;
+        }
+        ColumnTwin::new(ColumnModel::new(&s).unwrap())
+    };
+    let (mut shrinking, mut rigid) = (column_of(true), column_of(false));
+    twin.place_product().unwrap();
+    shrinking.place_product().unwrap();
+    rigid.place_product().unwrap();
+    let inputs = Inputs {
+        pan_temperature_k: Some(pan + ZERO_CELSIUS_K),
+        ..Default::default()
+    };
+    let mut worst = [0.0f64; 2];
+    for _ in 0..900 {
+        let a = twin.step(1.0, &inputs).unwrap();
+        shrinking.step(1.0, &inputs).unwrap();
+        rigid.step(1.0, &inputs).unwrap();
+        let b = shrinking.outputs();
+        worst[0] = worst[0].max((a.core_c - b.core_c).abs());
+        worst[1] = worst[1].max((a.z2mm_c - b.z2mm_c).abs());
+    }
+    let (a, b, c) = (twin.outputs(), shrinking.outputs(), rigid.outputs());
+    // The 2D axis's thickness: its top node, displaced.
+    let axis_top = twin
+        .snapshot()
+        .into_iter()
+        .filter(|n| n.r_m.abs() < 1e-12)
+        .map(|n| n.z_m + n.displacement_z_m)
+        .fold(f64::NEG_INFINITY, f64::max);
+    let thickness = shrinking.shape().unwrap().mean_thickness_m;
+    println!(
+        "over 900 s the shrinking column's core within {:.3} °C and z2mm within {:.3} °C of the 2D twin; at 900 s \
+         core 2D {:.2}, shrinking {:.2}, rigid {:.2} °C; axis thickness 2D {:.3} mm, column {:.3} mm",
+        worst[0],
+        worst[1],
+        a.core_c,
+        b.core_c,
+        c.core_c,
+        1e3 * axis_top,
+        1e3 * thickness
+    );
+    assert!(worst[0] <= 0.2 && worst[1] <= 0.1, "{worst:?}");
+    assert!(
+        a.core_c - c.core_c > 2.0,
+        "the rigid column lags: {} vs {}",
+        c.core_c,
+        a.core_c
+    );
+    assert!((thickness / axis_top - 1.0).abs() < 0.005, "{thickness} vs {axis_top}");
+}
+
+/// Goal: the shrinking column's energy and water balances close as the rigid one's.
+#[test]
+fn the_shrinking_column_conserves_energy_and_water() {
+    let mut scene = Scene::load(std::path::Path::new("twin-config/burger-f5.toml")).unwrap();
+    scene.mesh.column = true;
+    let sim = hobtwin::studies::simulate::simulate(&scene, |_| {}).unwrap();
+    let (energy, water) = (sim.energy_balance, sim.water_balance.unwrap());
+    let whole = Scene {
+        mesh: hobtwin::scene::MeshConfig {
+            column: false,
+            ..scene.mesh.clone()
+        },
+        ..scene.clone()
+    };
+    let (energy_bound, water_bound) = (
+        common::newton_energy_bound_j(&whole, sim.steps),
+        common::newton_water_bound_kg(&whole, sim.steps),
+    );
+    println!(
+        "energy residual {:.2e} J (bound {energy_bound:.1e}), water {:.2e} kg (bound {water_bound:.1e}); shrinkage {:?} %",
+        energy.residual_j,
+        water.residual_kg,
+        sim.rows.last().and_then(|r| r.outputs.shrinkage_pct)
+    );
+    assert!(energy.residual_j.abs() <= energy_bound, "{energy:?}");
+    assert!(water.residual_kg.abs() <= water_bound, "{water:?}");
+    assert!(sim.rows.last().and_then(|r| r.outputs.shrinkage_pct).unwrap() > 1.0);
+}
+
+/// Goal: a column started from a 2D twin's axis (`ColumnTwin::from_axis`) forecasts that axis: run
+/// side by side for 600 s on the held pan, from F2 and F5 states before and after a turn, burger and
+/// gel, its core stays within 0.2 °C of the twin's, and the coldest point of the axis 3 mm inside
+/// the faces (the cold spot's search line) within 0.6 °C (0.05–0.51 °C: the column runs cooler
+/// near a drying face late in the cook).
+#[test]
+fn a_column_started_from_the_twins_axis_follows_the_twin() {
+    use hobtwin::physics::material::ZERO_CELSIUS_K;
+    use hobtwin::twin::column::{ColumnModel, ColumnTwin};
+    use hobtwin::twin::{Inputs, Twin};
+    for (name, pan, at, flip) in [
+        ("burger-f2", 137.0, 120.0, None),
+        ("burger-f5", 200.0, 330.0, Some(300.0)),
+        ("gel-f2", 137.0, 240.0, None),
+        ("gel-f5", 200.0, 330.0, Some(300.0)),
+    ] {
+        let scene = Scene::load(std::path::Path::new(&format!("twin-config/{name}.toml")))
+            .unwrap()
+            .with_measured_pan(pan);
+        let inputs = Inputs {
+            pan_temperature_k: Some(pan + ZERO_CELSIUS_K),
+            ..Default::default()
+        };
+        let mut twin = Twin::new(scene.clone()).unwrap();
+        twin.place_product().unwrap();
+        while twin.outputs().time_s < at - 1e-9 {
+            twin.step(1.0, &inputs).unwrap();
+            if flip.is_some_and(|f| (twin.outputs().time_s - f).abs() < 1e-9) {
+                twin.flip_product().unwrap();
+            }
+        }
+        let mut column_scene = scene.clone();
+        column_scene.mesh.column = true;
+        let mut column = ColumnTwin::from_axis(ColumnModel::new(&column_scene).unwrap(), &twin).unwrap();
+        assert!(
+            (column.outputs().core_c - twin.outputs().core_c).abs() < 1e-9,
+            "{name}: the same start"
+        );
+        let interior = |fields: Vec<hobtwin::twin::NodeSample>| {
+            let axis: Vec<_> = fields
+                .into_iter()
+                .filter(|n| n.r_m.abs() < 1e-12 && n.body == hobtwin::fem::mesh::Body::Product)
+                .collect();
+            let top = axis.iter().map(|n| n.z_m).fold(0.0, f64::max);
+            axis.iter()
+                .filter(|n| n.z_m >= 3e-3 && n.z_m <= top - 3e-3)
+                .map(|n| n.temperature_c)
+                .fold(f64::INFINITY, f64::min)
+        };
+        let mut worst = [0.0f64; 2];
+        for _ in 0..60 {
+            let a = twin.step(10.0, &inputs).unwrap();
+            let b = column.step(10.0, &inputs).map(|()| column.outputs()).unwrap();
+            worst[0] = worst[0].max((a.core_c - b.core_c).abs());
+            worst[1] = worst[1].max((interior(twin.snapshot()) - interior(column.snapshot())).abs());
+        }
+        println!(
+            "{name} from {at} s: over 600 s the column's core within {:.3} °C, the axis's coldest interior point within \
+             {:.3} °C",
+            worst[0], worst[1]
+        );
+        assert!(worst[0] <= 0.2 && worst[1] <= 0.6, "{name}: {worst:?}");
+    }
 }

@@ -56,10 +56,15 @@ impl ColumnTwin {
             self.matrix.clear();
             self.factored_for = None;
         }
+        // The shape's pull-back of conduction and links, and the faces' current area.
+        let shape = self.shape.as_ref();
+        let area = shape.map_or(1.0, |s| s.area_scale);
         let jac = &mut Jacobian {
             band: &mut self.matrix,
             on: need_jacobian,
         };
+        let vapour = &mut self.vapour_rate_kg_m2s;
+        vapour.fill(0.0);
         let (moment, flux) = (&mut self.work_moment, &mut self.work_flux);
         moment.fill(0.0);
         flux.fill(0.0);
@@ -67,10 +72,11 @@ impl ColumnTwin {
         let placed = self.placed_at_s.is_some();
         let moisture = m.water.is_some();
 
-        for e in &m.elements {
+        for (ei, e) in m.elements.iter().enumerate() {
             if e.product && freeze_product {
                 continue;
             }
+            let scales = shape.map_or([1.0; 3], |s| s.conduction_scale[ei]);
             let material = m.material(e.product);
             let t_e = e.temperature.map(|i| u[i]);
             let w_e = e.water.map_or([m.initial_water_kg_m3; 3], |w| w.map(|i| u[i]));
@@ -89,7 +95,8 @@ impl ColumnTwin {
                 } else {
                     (s.enthalpy_j_m3, s.heat_capacity_j_m3k)
                 };
-                let k = s.conductivity_w_mk;
+                let scale = scales[q];
+                let k = s.conductivity_w_mk * scale;
                 for i in 0..3 {
                     moment[e.temperature[i]] += enthalpy * n[i] * dz;
                     flux[e.temperature[i]] += k * dt_dz * g[i] * dz;
@@ -101,7 +108,7 @@ impl ColumnTwin {
                             e.temperature[i],
                             e.temperature[j],
                             (ch * capacity * n[i] * n[j]
-                                + theta * (k * g[i] * g[j] + s.conductivity_slope_w_mk2 * n[j] * dt_dz * g[i]))
+                                + theta * (k * g[i] * g[j] + scale * s.conductivity_slope_w_mk2 * n[j] * dt_dz * g[i]))
                                 * dz,
                         );
                     }
@@ -110,7 +117,7 @@ impl ColumnTwin {
                             jac.add(
                                 e.temperature[i],
                                 w[j],
-                                theta * s.conductivity_water_slope * n[j] * dt_dz * g[i] * dz,
+                                theta * scale * s.conductivity_water_slope * n[j] * dt_dz * g[i] * dz,
                             );
                         }
                     }
@@ -131,6 +138,7 @@ impl ColumnTwin {
                 let (rate, rate_t, rate_c) = w.law.boiling_rate(t, c);
                 let e = latent + hw;
                 flux[ci] += volume * rate;
+                vapour[k] = volume * rate;
                 jac.add(ci, ti, theta * volume * rate_t);
                 jac.add(ci, ci, theta * volume * rate_c);
                 rates.boiling_kg_s += volume * rate;
@@ -149,7 +157,7 @@ impl ColumnTwin {
             for (k, end) in self.link_ends.iter_mut().enumerate() {
                 *end = w.law.link_end(u[m.water_index[k]], u[m.temperature_index[first + k]]);
             }
-            for (link, rows) in w.links.iter().zip(&w.link_rows) {
+            for (l, (link, rows)) in w.links.iter().zip(&w.link_rows).enumerate() {
                 let (ta_i, tb_i) = (m.temperature_index[first + link.a], m.temperature_index[first + link.b]);
                 let (ca_i, cb_i) = (m.water_index[link.a], m.water_index[link.b]);
                 let (ta, tb) = (u[ta_i], u[tb_i]);
@@ -157,7 +165,16 @@ impl ColumnTwin {
                 let LinkFluxes {
                     total: (q, dq),
                     vapour: (qv, dqv),
-                } = link_fluxes(&w.law, link, &self.link_ends[link.a], &self.link_ends[link.b], 0.0);
+                } = match shape.and_then(|s| s.link_scale.get(l)) {
+                    Some(&scale) => {
+                        let scaled = WaterLink {
+                            transmissibility_m: link.transmissibility_m * scale,
+                            ..*link
+                        };
+                        link_fluxes(&w.law, &scaled, &self.link_ends[link.a], &self.link_ends[link.b], 0.0)
+                    }
+                    None => link_fluxes(&w.law, link, &self.link_ends[link.a], &self.link_ends[link.b], 0.0),
+                };
                 let (hw, cw) = water_enthalpy(0.5 * (ta + tb));
                 flux[ca_i] += q;
                 flux[cb_i] -= q;
@@ -185,16 +202,18 @@ impl ColumnTwin {
             // The top face: convection (Eq. 27) and, with water, evaporation to the room's air.
             let top = m.temperature_index[m.top_node()];
             let t = u[top];
-            flux[top] += m.h_w_m2k * (t - m.ambient_k);
-            jac.add(top, top, theta * m.h_w_m2k);
-            rates.product_air_loss_w += m.h_w_m2k * (t - m.ambient_k);
+            let h_top = area * m.h_w_m2k;
+            flux[top] += h_top * (t - m.ambient_k);
+            jac.add(top, top, theta * h_top);
+            rates.product_air_loss_w += h_top * (t - m.ambient_k);
             if let Some(w) = m.water.as_ref().filter(|w| w.free_face_mass_transfer_m_s > 0.0) {
                 let ci = *m.water_index.last().expect("product nodes");
                 let c = u[ci];
-                let vapour = FreeFaceVapour {
+                let free = FreeFaceVapour {
                     mass_transfer_m_s: w.free_face_mass_transfer_m_s,
                     air_vapour_density_kg_m3: w.air_vapour_density_kg_m3,
                 };
+                let (j, j_t, j_c) = free.flux(&w.law, t, c);
                 let (mass, energy) = outflow(
                     flux,
                     jac,
@@ -202,9 +221,10 @@ impl ColumnTwin {
                     (top, ci),
                     w.cell_rows.last().expect("product nodes"),
                     w.law.latent_heat_j_kg,
-                    vapour.flux(&w.law, t, c),
+                    (area * j, area * j_t, area * j_c),
                     water_enthalpy(t),
                 );
+                *vapour.last_mut().expect("product nodes") += mass;
                 rates.free_face_evaporation_kg_s += mass;
                 rates.evaporation_w += energy;
             }
@@ -220,6 +240,7 @@ impl ColumnTwin {
             let pan_top = first - 1;
             if placed {
                 let (q, dq) = m.contact.heat_flux(u[pan_top] - u[bottom]);
+                let (q, dq) = (area * q, area * dq);
                 flux[pan_top] += q;
                 flux[bottom] -= q;
                 jac.add(pan_top, pan_top, theta * dq);
@@ -235,6 +256,7 @@ impl ColumnTwin {
             }
         } else if let (true, Some(pan_k)) = (placed, inputs.pan_temperature_k.or(m.prescribed_pan_k)) {
             let (q, dq) = m.contact.heat_flux(pan_k - u[bottom]);
+            let (q, dq) = (area * q, area * dq);
             flux[bottom] -= q;
             jac.add(bottom, bottom, theta * dq);
             rates.prescribed_contact_w += q;
@@ -248,6 +270,7 @@ impl ColumnTwin {
                     let ci = m.water_index[0];
                     let latent = law.latent_heat_j_kg;
                     let (q, dq) = law.heat_flux(t);
+                    let (q, dq) = (area * q, area * dq);
                     let (a, da) = w.law.availability(u[ci]);
                     let (mass, energy) = outflow(
                         flux,
@@ -259,11 +282,13 @@ impl ColumnTwin {
                         (q * a / latent, dq * a / latent, q * da / latent),
                         water_enthalpy(t),
                     );
+                    vapour[0] += mass;
                     rates.contact_evaporation_kg_s += mass;
                     rates.evaporation_w += energy;
                 }
                 None => {
                     let (q, dq) = law.heat_flux(t);
+                    let (q, dq) = (area * q, area * dq);
                     flux[bottom] += q;
                     jac.add(bottom, bottom, theta * dq);
                     rates.evaporation_w += q;

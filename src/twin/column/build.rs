@@ -13,13 +13,9 @@ use crate::scene::{PanConfig, Scene};
 use crate::twin::{moisture_zones, TwinError};
 
 impl ColumnModel {
-    /// The 1D model of `scene` (a column scene without mechanics).
+    /// The 1D model of `scene` (a column scene); its `[mechanics]`, if any, shrinks the column as
+    /// the axis of a plate.
     pub fn new(scene: &Scene) -> Result<ColumnModel, TwinError> {
-        if scene.mechanics.is_some() {
-            return Err(TwinError::InvalidInput(
-                "the 1D solver has no shrinkage mechanics: a column scene must not have [mechanics]".into(),
-            ));
-        }
         let height = scene.product.height_m;
         let product_material = scene.product.material.material(scene.product.water_volume_fraction);
         let initial_water_kg_m3 = scene.product.water_volume_fraction * water::DENSITY_KG_M3;
@@ -234,6 +230,16 @@ impl ColumnModel {
                 .moisture
                 .as_ref()
                 .is_none_or(|m| scene.product.initial_temperature_c < m.boiling_point_c),
+            solid: scene.mechanics.as_ref().map(|m| ColumnSolid {
+                bulk_pa: m.bulk_modulus_pa,
+                shear: m.shear_modulus_pa.map_or(ShearModulus::Beef, ShearModulus::Constant),
+                shrinkage: ProteinShrinkage {
+                    full_stretch: m.protein_full_stretch,
+                },
+                initial_water_fraction: scene.product.water_volume_fraction,
+                update_interval_s: m.update_interval_s,
+                deformed_transport: m.deformed_transport,
+            }),
             scene: scene.clone(),
         };
         model.band = model.bandwidth();

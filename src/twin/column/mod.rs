@@ -17,12 +17,21 @@
 //! the monolithic solve gives the same answer to the tolerance) and the forecasts' perturbed
 //! contact conductance.
 //!
+//! With `[mechanics]` (a scene built in code: scene files refuse a shrinking column, which the live
+//! 2D twin would solve as a narrow column), the column shrinks as the disc's axis, a plate
+//! (`shape`): the growth of Eqs. 2–5 from its temperature and water, every `update_interval_s`,
+//! and the stretches pull its conduction and water links back ((J C⁻¹)_zz = λ_r²/λ_z) and scale
+//! its faces by λ_r². On a measured pan it follows the 2D twin's core within 0.13 °C over 900 s
+//! of F2 (test `the_shrinking_column_follows_the_2d_twins_axis`).
+//!
 //! Unknowns: pan temperatures bottom to top, then per product node its temperature and, with the
 //! moisture model, its water concentration (interleaved, so the Jacobian is a narrow band).
 
 mod assemble;
 mod build;
+mod shape;
 mod solve;
+mod start;
 
 use crate::fem::element::lagrange3;
 use crate::numerics::solver::BandLu;
@@ -33,6 +42,9 @@ use crate::physics::laws::evaporation::EvaporationLaw;
 use crate::physics::laws::hob::FryingSensorControl;
 use crate::physics::material::{Material, ZERO_CELSIUS_K};
 use crate::physics::moisture::{LinkEnd, MoistureLaw, WaterLink};
+use crate::physics::solid::mechanics::ShearModulus;
+use crate::physics::solid::plate::PlateShape;
+use crate::physics::solid::shrinkage::ProteinShrinkage;
 use crate::scene::{PanConfig, Scene};
 use crate::twin::{Cook, Inputs, MeasuredSignals, NodeSample, Outputs, Reading, SolverStats, TwinError, WaterReading};
 
@@ -129,6 +141,35 @@ pub struct ColumnModel {
     /// The control law's sensor column lies within the band of the rest (a thin pan mesh): it
     /// goes in the matrix; else Sherman–Morrison applies it.
     sensor_column_in_band: bool,
+    /// With `[mechanics]`: the product's shrinkage as the axis of a plate.
+    solid: Option<ColumnSolid>,
+}
+
+/// The column's shrinkage: the disc's axis as a plate ([`crate::physics::solid::plate`]), with
+/// the 2D twin's law and growth (Eqs. 2–12), re-solved every `update_interval_s` as the twin's.
+#[derive(Debug, Clone)]
+struct ColumnSolid {
+    bulk_pa: f64,
+    shear: ShearModulus,
+    shrinkage: ProteinShrinkage,
+    /// φ_w,0 of Eq. 3 (–).
+    initial_water_fraction: f64,
+    update_interval_s: f64,
+    /// Heat and water see the shape (false: the shape is reported only).
+    deformed_transport: bool,
+}
+
+/// The column's shape at the last plate solve, and the factors it puts on the transport.
+#[derive(Debug, Clone)]
+pub(super) struct ColumnShape {
+    plate: PlateShape,
+    /// λ_r²/λ_z = (J C⁻¹)_zz at each product element's Gauss points (element-major): the
+    /// pull-back of conduction; 1 in the pan.
+    conduction_scale: Vec<[f64; 3]>,
+    /// The same at each water link's midpoint.
+    link_scale: Vec<f64>,
+    /// λ_r²: a face's current area per reference area.
+    area_scale: f64,
 }
 
 impl ColumnModel {
@@ -250,6 +291,14 @@ pub struct ColumnTwin {
     power_column: Vec<f64>,
     power_column_solution: Vec<f64>,
     power_column_active: bool,
+    /// Water each product node's volume lost as vapour since the start (kg per m³ of its
+    /// reference volume): its pores keep their volume (Eq. 3 counts the liquid lost only).
+    vaporised_kg_m3: Vec<f64>,
+    /// Each product node's vapour leaving at the last assembly (kg/(m² s)).
+    vapour_rate_kg_m2s: Vec<f64>,
+    /// The shape with `[mechanics]`, and the clock of its last solve (s).
+    shape: Option<ColumnShape>,
+    mechanics_clock_s: f64,
 }
 
 impl ColumnTwin {
@@ -305,6 +354,10 @@ impl ColumnTwin {
             power_column: vec![0.0; n],
             power_column_solution: vec![0.0; n],
             power_column_active: false,
+            vaporised_kg_m3: vec![0.0; model.water_index.len()],
+            vapour_rate_kg_m2s: vec![0.0; model.water_index.len()],
+            shape: None,
+            mechanics_clock_s: f64::NEG_INFINITY,
             model,
         };
         twin.evaluate_current();
@@ -433,7 +486,7 @@ impl ColumnTwin {
             },
             energy_residual_fraction: self.energy_balance().residual_fraction,
             water,
-            shape: None,
+            shape: self.shape(),
         };
         Outputs::from_reading(&reading, &self.signals)
     }
@@ -519,7 +572,7 @@ impl Cook for ColumnTwin {
         self.model.water.is_some().then(|| ColumnTwin::water_balance(self))
     }
     fn shape(&self) -> Option<crate::physics::solid::mechanics::Shape> {
-        None
+        ColumnTwin::shape(self)
     }
     fn snapshot(&self) -> Vec<NodeSample> {
         ColumnTwin::snapshot(self)
@@ -535,13 +588,29 @@ mod tests {
     /// range, water gradients).
     #[test]
     fn the_jacobian_matches_finite_differences() {
+        jacobian_matches_finite_differences(false);
+    }
+
+    /// The same with the plate's shape pulling conduction, links and faces back.
+    #[test]
+    fn the_jacobian_matches_finite_differences_on_the_shrunk_column() {
+        jacobian_matches_finite_differences(true);
+    }
+
+    fn jacobian_matches_finite_differences(shrinking: bool) {
         let path = concat!(env!("CARGO_MANIFEST_DIR"), "/twin-config/burger-f5.toml");
         let mut scene = Scene::load(std::path::Path::new(path)).unwrap();
         scene.mesh.column = true;
-        scene.mechanics = None;
+        if !shrinking {
+            scene.mechanics = None;
+        }
         let mut twin = ColumnTwin::new(ColumnModel::new(&scene).unwrap());
         twin.preheat_and_place().unwrap();
         twin.step(240.0, &Inputs::default()).unwrap();
+        if shrinking {
+            let shape = twin.shape().expect("a shape after 240 s");
+            assert!(shape.top_area_shrinkage_pct > 1.0, "{shape:?}");
+        }
         let u = twin.unknowns.clone();
         let (weights, h) = (
             StepWeights::choose(crate::numerics::stepping::Integrator::Bdf2, 3, 1.2),

@@ -28,6 +28,16 @@ impl ColumnTwin {
                 Ok(()) => {
                     remaining -= h;
                     self.next_step_s = (h * time.step_growth).min(time.max_step_s);
+                    // The shape follows every `update_interval_s`, as the 2D twin's solid.
+                    let interval = self.model.solid.as_ref().map_or(f64::INFINITY, |s| s.update_interval_s);
+                    if self.placed_at_s.is_some() && self.clock_s - self.mechanics_clock_s >= interval * (1.0 - 1e-9) {
+                        if let Err(e) = self.update_shape() {
+                            // As the twin: the last shape is kept and the next update starts from it.
+                            tracing::warn!("the column keeps its last shape: {e}");
+                            self.mechanics_clock_s = self.clock_s;
+                            self.stats.mechanics_held += 1;
+                        }
+                    }
                 }
                 Err(e @ TwinError::NotConverged { .. }) => match retry_step(h) {
                     Some(shorter) => {
@@ -123,6 +133,16 @@ impl ColumnTwin {
         let increment = rates.step_increment(&weights, h, &self.rates, &self.last_increment);
         self.ledger.accumulate(&increment, 1.0);
         self.last_increment = increment;
+        if let Some(w) = &self.model.water {
+            for ((v, r), volume) in self
+                .vaporised_kg_m3
+                .iter_mut()
+                .zip(&self.vapour_rate_kg_m2s)
+                .zip(&w.volume_m)
+            {
+                *v += h * r / volume;
+            }
+        }
         self.rates = rates;
         self.clock_s += h;
         self.last_step_s = h;
