@@ -4,6 +4,7 @@
 use crate::doneness;
 use crate::physics::material::ZERO_CELSIUS_K;
 use crate::scene::Scene;
+use crate::twin::column::ColumnModel;
 use crate::twin::{Inputs, Twin, TwinError};
 
 /// Cooks `scene` on a pan held at `pan` (°C) to `at` s after placement (turned over at
@@ -193,8 +194,30 @@ pub fn forecast_times(f: &doneness::Forecast) -> Vec<(&'static str, Option<f64>)
     ]
 }
 
-/// Times the reference forecast (the full fork) on every state of [`state_set`], `repeats` times
-/// each; loads the scenes from `scenes_dir` by name. The Markdown table, a row per state.
+/// What one engine's forecast on one state took and gave.
+struct Timed {
+    forecast: doneness::Forecast,
+    median_s: f64,
+}
+
+fn timed(repeats: usize, mut make: impl FnMut() -> Result<doneness::Forecast, TwinError>) -> Result<Timed, TwinError> {
+    let mut walls = Vec::new();
+    let mut last = None;
+    for _ in 0..repeats {
+        let started = std::time::Instant::now();
+        last = Some(make()?);
+        walls.push(started.elapsed().as_secs_f64());
+    }
+    walls.sort_by(f64::total_cmp);
+    Ok(Timed {
+        forecast: last.expect("at least one repeat"),
+        median_s: walls[walls.len() / 2],
+    })
+}
+
+/// Makes the reference forecast (the full fork) and the column's (the 1D column started from the
+/// twin's axis) on every state of [`state_set`], `repeats` times each, the shipped scenes loaded
+/// from `scenes_dir` by name. The Markdown table, a row per state, and the summary.
 pub fn run_set(scenes_dir: &std::path::Path, repeats: usize, log: &mut dyn FnMut(&str)) -> Result<String, TwinError> {
     if repeats == 0 {
         return Err(TwinError::InvalidInput(
@@ -202,58 +225,97 @@ pub fn run_set(scenes_dir: &std::path::Path, repeats: usize, log: &mut dyn FnMut
         ));
     }
     let fmt = |t: Option<f64>| t.map_or("–".to_string(), |t| format!("{t:.0}"));
+    let pair = |a: Option<f64>, b: Option<f64>| format!("{} / {}", fmt(a), fmt(b));
     let mut table = String::from(
-        "| # | state | core at (s) | range (s) | cold spot at (s) | safe at (s) | remove at (s) | rest: cold-spot peak (°C at s) | full fork (ms) | Newton |\n|---|---|---|---|---|---|---|---|---|---|\n",
+        "| # | state | core at (s): full / column | cold spot at (s) | safe at (s) | remove at (s) | worst difference | within 1 % or 5 s | full fork (ms) | column (ms) |\n|---|---|---|---|---|---|---|---|---|---|\n",
     );
-    let mut walls_all = Vec::new();
-    let mut loaded: std::collections::BTreeMap<String, Scene> = Default::default();
+    let mut loaded: std::collections::BTreeMap<String, (Scene, std::collections::BTreeMap<u64, ColumnModel>)> =
+        Default::default();
+    let (mut full_ms, mut column_ms, mut agreeing) = (Vec::new(), Vec::new(), 0);
     for (k, state) in state_set().iter().enumerate() {
         if !loaded.contains_key(&state.scene) {
             let path = scenes_dir.join(format!("{}.toml", state.scene));
-            loaded.insert(state.scene.clone(), Scene::load(&path)?);
+            loaded.insert(state.scene.clone(), (Scene::load(&path)?, Default::default()));
         }
-        let scene = &loaded[&state.scene];
+        let (scene, columns) = loaded.get_mut(&state.scene).expect("loaded above");
         let (twin, tracker, inputs) = prepare(scene, state)?;
-        let mut walls = Vec::new();
-        let mut last = None;
-        for _ in 0..repeats {
-            let started = std::time::Instant::now();
-            last = Some(doneness::forecast(&twin, &tracker, &inputs)?);
-            walls.push(started.elapsed().as_secs_f64());
-        }
-        walls.sort_by(f64::total_cmp);
-        let median = walls[walls.len() / 2];
-        walls_all.push((state.scene.clone(), state.flip_at_s.is_some(), median));
-        let f = last.expect("at least one repeat");
-        let rest = f.rest_now.map_or("–".to_string(), |r| {
-            format!("{:.2} at {:.0}", r.cold_spot_peak_c, r.cold_spot_peak_at_s)
-        });
+        // The column of the twin's own (measured-pan) scene, built once per pan temperature.
+        let column = match columns.entry(state.pan_c.to_bits()) {
+            std::collections::btree_map::Entry::Occupied(e) => e.into_mut(),
+            std::collections::btree_map::Entry::Vacant(e) => e.insert(ColumnModel::axis_of(&twin.model().scene)?),
+        };
+        let full = timed(repeats, || doneness::forecast(&twin, &tracker, &inputs))?;
+        // A column that fails is a row that says so, not the end of the comparison.
+        let cheap = match timed(repeats, || doneness::column_forecast(&twin, &tracker, &inputs, column)) {
+            Ok(cheap) => cheap,
+            Err(e) => {
+                let row = format!(
+                    "| {} | {} | {} / – | – | – | – | – | **no**: the column failed: {e} | {:.0} | – |\n",
+                    k + 1,
+                    state.describe(),
+                    fmt(full.forecast.core.at_s),
+                    1e3 * full.median_s
+                );
+                log(row.trim_end());
+                table.push_str(&row);
+                full_ms.push(1e3 * full.median_s);
+                column_ms.push(f64::NAN);
+                continue;
+            }
+        };
+        let (f, c) = (&full.forecast, &cheap.forecast);
+        let times: Vec<_> = forecast_times(f).into_iter().zip(forecast_times(c)).collect();
+        let all_agree = times.iter().all(|((_, a), (_, b))| agrees(*a, *b));
+        agreeing += usize::from(all_agree);
+        let worst = times
+            .iter()
+            .filter_map(|((name, a), (_, b))| match (a, b) {
+                (Some(a), Some(b)) => Some((name, b - a, 100.0 * (b - a) / a)),
+                _ => None,
+            })
+            .max_by(|x, y| x.1.abs().total_cmp(&y.1.abs()));
+        let disagreeing: Vec<&str> = times
+            .iter()
+            .filter(|((_, a), (_, b))| !agrees(*a, *b))
+            .map(|((name, _), _)| *name)
+            .collect();
         let row = format!(
-            "| {} | {} | {} | {} | {} | {} | {} | {rest} | {:.0} | {} |\n",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {:.0} | {:.1} |\n",
             k + 1,
             state.describe(),
-            fmt(f.core.at_s),
-            match (f.core.earliest_s, f.core.latest_s) {
-                (None, None) => "–".to_string(),
-                (lo, hi) => format!("{}–{}", fmt(lo), fmt(hi)),
+            pair(f.core.at_s, c.core.at_s),
+            pair(f.cold_spot.at_s, c.cold_spot.at_s),
+            pair(f.safe.at_s, c.safe.at_s),
+            pair(f.remove_at_s, c.remove_at_s),
+            worst.map_or("–".into(), |(name, d, pct)| format!("{name} {d:+.1} s ({pct:+.2} %)")),
+            if all_agree {
+                "yes".to_string()
+            } else {
+                format!("**no**: {}", disagreeing.join(", "))
             },
-            fmt(f.cold_spot.at_s),
-            fmt(f.safe.at_s),
-            fmt(f.remove_at_s),
-            1e3 * median,
-            f.newton_iterations
+            1e3 * full.median_s,
+            1e3 * cheap.median_s,
         );
         log(row.trim_end());
         table.push_str(&row);
+        full_ms.push(1e3 * full.median_s);
+        column_ms.push(1e3 * cheap.median_s);
     }
-    let mut all: Vec<f64> = walls_all.iter().map(|w| w.2).collect();
-    all.sort_by(f64::total_cmp);
+    let median = |v: &[f64]| {
+        let mut v: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
+        v.sort_by(f64::total_cmp);
+        v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+    };
     table.push_str(&format!(
-        "\nFull fork over the {} states: median {:.0} ms, {:.0}–{:.0} ms (median of {repeats} per state).\n",
-        all.len(),
-        1e3 * all[all.len() / 2],
-        1e3 * all[0],
-        1e3 * all[all.len() - 1]
+        "\nOver the {} states (median of {repeats} per state): the full fork {:.0} ms median, the column {:.1} ms; \
+         the column at #2 (burger-f2, 120 s) {:.1} ms (target 20 ms), at #10 (burger-f5, 330 s, turned at 300 s) \
+         {:.1} ms (target 50 ms); every time within 1 % or 5 s of the full fork's on {agreeing} of {} states.\n",
+        full_ms.len(),
+        median(&full_ms),
+        median(&column_ms),
+        column_ms[1],
+        column_ms[9],
+        full_ms.len()
     ));
     Ok(table)
 }

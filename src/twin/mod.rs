@@ -164,11 +164,11 @@ pub struct SolverStats {
 }
 /// A look-ahead ([`Twin::look_ahead`]) converges Newton this many times more loosely (0.01 K by
 /// default): a forecast's times move by far less than its range (docs/model.md).
-const LOOK_AHEAD_TOLERANCE_FACTOR: f64 = 100.0;
+pub(crate) const LOOK_AHEAD_TOLERANCE_FACTOR: f64 = 100.0;
 
 /// A look-ahead updates the shrinkage at most this often (s): the shape changes slowly, and
 /// holding it for the whole horizon would slow the heating (the product thins as it shrinks).
-const LOOK_AHEAD_MECHANICS_INTERVAL_S: f64 = 60.0;
+pub(crate) const LOOK_AHEAD_MECHANICS_INTERVAL_S: f64 = 60.0;
 
 /// A backward-Euler step is refused (and retried shorter) where it leaves water below zero by more
 /// than this many water Newton tolerances: an accepted iterate may be off by about one.
@@ -192,6 +192,13 @@ impl PointProbe {
 pub struct CentreLine {
     /// (reference height z (m), interpolation there).
     probes: Vec<(f64, PointProbe)>,
+}
+
+impl CentreLine {
+    /// The points' reference heights (m), bottom to top.
+    pub fn heights_m(&self) -> impl Iterator<Item = f64> + '_ {
+        self.probes.iter().map(|(z, _)| *z)
+    }
 }
 
 /// The hob's part of the model.

@@ -16,13 +16,28 @@ impl Admission {
             refused: BTreeMap::new(),
             pending: BTreeMap::new(),
             admissions_per_step: FIRST_ADMISSIONS_PER_STEP,
+            busy_s: 0.0,
             admitted: 0,
             admitted_this_step: 0,
             arrivals: 0,
         }
     }
 
-    /// Whether another new twin may be taken on in this step.
+    /// A step period is over: how many new twins the next may take on, from how busy the rounds
+    /// of this one were: twice as many if they used less than half of the budget, half as many
+    /// if they overran it.
+    pub(super) fn end_of_period(&mut self) {
+        let budget_s = self.admit_below_load * self.period_s;
+        if self.busy_s < 0.5 * budget_s {
+            self.admissions_per_step = (2 * self.admissions_per_step).min(MAX_ADMISSIONS_PER_STEP);
+        } else if self.busy_s > budget_s {
+            self.admissions_per_step = (self.admissions_per_step / 2).max(1);
+        }
+        self.busy_s = 0.0;
+        self.admitted_this_step = 0;
+    }
+
+    /// Whether another new twin may be taken on in this step period.
     pub(super) fn may_take_on_now(&self) -> bool {
         !self.admit_below_load.is_finite() || self.admitted_this_step < self.admissions_per_step
     }
@@ -79,12 +94,7 @@ impl Admission {
         carried: usize,
         periods: f64,
     ) -> usize {
-        let budget_s = self.admit_below_load * self.period_s;
-        if wall_s < 0.5 * budget_s {
-            self.admissions_per_step = (2 * self.admissions_per_step).min(MAX_ADMISSIONS_PER_STEP);
-        } else if wall_s > budget_s {
-            self.admissions_per_step = (self.admissions_per_step / 2).max(1);
-        }
+        self.busy_s += wall_s;
         if stepped > 0 && !apply_times_s.is_empty() {
             // The median driver, so that one twin's model build is not taken for every twin's
             // cost, shared by the threads; plus each twin's share of publishing. Per period: a

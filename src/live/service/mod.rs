@@ -203,10 +203,11 @@ struct Refused {
 ///
 /// A new hob is refused when `max_hobs` twins run, or when the twins carried, at the measured
 /// cost of a twin per step, would fill more than `admit_below_load` of the period. New twins are
-/// taken on a few per step (the graded start of a just-placed product costs as much as several
-/// later steps, and a twin that waited catches up from its placement); the others wait, their
-/// inputs held, up to [`PENDING_LIMIT_S`], then are refused. How many a step is set by the last
-/// step's wall time: doubled while it used less than half the budget, halved when it overran.
+/// taken on a few per step period (the graded start of a just-placed product costs as much as
+/// several later steps, and a twin that waited catches up from its placement); the others wait,
+/// their inputs held, up to [`PENDING_LIMIT_S`], then are refused. How many a period is set by
+/// the wall time of the last period's rounds: doubled while they used less than half the budget,
+/// halved when they overran it (per period, not per round: the rounds come as the samples do).
 /// A burst of placements therefore does not make the service fall behind by seconds, which it
 /// would then have to catch up with every twin. When steps still overrun [`SHED_AFTER_STEPS`]
 /// times in a row, and the twins' measured cost explains it, the newest twins are shed (at most
@@ -222,8 +223,10 @@ struct Admission {
     overloaded_steps: u32,
     refused: BTreeMap<String, Refused>,
     pending: BTreeMap<String, Pending>,
-    /// New twins that may be taken on in a step.
+    /// New twins that may be taken on in a step period.
     admissions_per_step: usize,
+    /// Wall time the rounds of this step period took so far (s).
+    busy_s: f64,
     admitted: u64,
     admitted_this_step: usize,
     arrivals: u64,
@@ -412,6 +415,7 @@ async fn serve(session: &Session, config: ServeConfig, shutdown: Shutdown) -> Re
             report.shed_hobs += shed as u64;
         }
         if housekeeping {
+            admission.end_of_period();
             publish_refused(&config, session, &mut admission, now_s, report.overruns).await;
             twins.retain(|_, h| !h.driver.removed && h.last_input.elapsed().as_secs_f64() < config.idle_timeout_s);
             admission
@@ -486,7 +490,6 @@ async fn take_inbox(
             },
         ));
     }
-    admission.admitted_this_step = 0;
     let mut arrived = Vec::new();
     for (
         id,
@@ -785,14 +788,19 @@ mod tests {
             a.admitted_this_step
         };
         assert_eq!(take_on(&mut admission), FIRST_ADMISSIONS_PER_STEP);
-        // A step that used less than half of the 0.7 s budget doubles it, one within the budget
-        // keeps it, one beyond halves it; never below one.
-        admission.after_step(0.2, 0.2, vec![0.001; 10], 10, 10, 1.0);
+        // Two rounds in a period that together used less than half of the 0.7 s budget double
+        // it; rounds within the budget keep it; beyond it halve it.
+        admission.after_step(0.1, 0.1, vec![0.001; 10], 10, 10, 1.0);
+        admission.after_step(0.1, 0.1, vec![0.001; 10], 10, 10, 1.0);
+        admission.end_of_period();
         assert_eq!(take_on(&mut admission), 2 * FIRST_ADMISSIONS_PER_STEP);
-        admission.after_step(0.5, 0.5, vec![0.001; 10], 10, 10, 1.0);
+        admission.after_step(0.25, 0.25, vec![0.001; 10], 10, 10, 1.0);
+        admission.after_step(0.25, 0.25, vec![0.001; 10], 10, 10, 1.0);
+        admission.end_of_period();
         assert_eq!(take_on(&mut admission), 2 * FIRST_ADMISSIONS_PER_STEP);
         for _ in 0..20 {
             admission.after_step(0.8, 0.8, vec![0.001; 10], 10, 10, 1.0);
+            admission.end_of_period();
         }
         assert_eq!(take_on(&mut admission), 1);
         let unlimited = Admission::new(1000, f64::INFINITY, 1.0, 2);

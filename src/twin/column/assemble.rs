@@ -70,6 +70,9 @@ impl ColumnTwin {
         flux.fill(0.0);
         let mut rates = HeatRates::default();
         let placed = self.placed_at_s.is_some();
+        // Resting after removal: both faces free, the bottom facing the plate's air.
+        let on_pan = placed && self.removed_at_s.is_none();
+        let contact = m.contact.scaled(self.contact_factor);
         let moisture = m.water.is_some();
 
         for (ei, e) in m.elements.iter().enumerate() {
@@ -238,8 +241,8 @@ impl ColumnTwin {
             jac.add(0, 0, theta * m.pan_bottom_h_w_m2k);
             rates.pan_air_loss_w += m.pan_bottom_h_w_m2k * (t - m.ambient_k);
             let pan_top = first - 1;
-            if placed {
-                let (q, dq) = m.contact.heat_flux(u[pan_top] - u[bottom]);
+            if on_pan {
+                let (q, dq) = contact.heat_flux(u[pan_top] - u[bottom]);
                 let (q, dq) = (area * q, area * dq);
                 flux[pan_top] += q;
                 flux[bottom] -= q;
@@ -254,16 +257,24 @@ impl ColumnTwin {
                 jac.add(pan_top, pan_top, theta * m.h_w_m2k);
                 rates.pan_air_loss_w += m.h_w_m2k * (t - m.ambient_k);
             }
-        } else if let (true, Some(pan_k)) = (placed, inputs.pan_temperature_k.or(m.prescribed_pan_k)) {
-            let (q, dq) = m.contact.heat_flux(pan_k - u[bottom]);
+        } else if let (true, Some(pan_k)) = (on_pan, inputs.pan_temperature_k.or(m.prescribed_pan_k)) {
+            let (q, dq) = contact.heat_flux(pan_k - u[bottom]);
             let (q, dq) = (area * q, area * dq);
             flux[bottom] -= q;
             jac.add(bottom, bottom, theta * dq);
             rates.prescribed_contact_w += q;
             rates.contact_w += q;
         }
+        // Resting: the bottom face convects to the room, as `Twin`'s `rest_on_plate`.
+        if placed && !on_pan {
+            let t = u[bottom];
+            let h_bottom = area * m.h_w_m2k;
+            flux[bottom] += h_bottom * (t - m.ambient_k);
+            jac.add(bottom, bottom, theta * h_bottom);
+            rates.product_air_loss_w += h_bottom * (t - m.ambient_k);
+        }
         // Evaporation at the contact (Eqs. 25–26): with water, a mass flux q_evap s(c)/L.
-        if let (true, Some(law)) = (placed, &m.evaporation) {
+        if let (true, Some(law)) = (on_pan, &m.evaporation) {
             let t = u[bottom];
             match &m.water {
                 Some(w) => {

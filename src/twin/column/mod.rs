@@ -299,6 +299,12 @@ pub struct ColumnTwin {
     /// The shape with `[mechanics]`, and the clock of its last solve (s).
     shape: Option<ColumnShape>,
     mechanics_clock_s: f64,
+    /// Clock time the product came off the pan to rest (s): convection on both faces.
+    removed_at_s: Option<f64>,
+    /// Multiplies the contact conductance H_c (Eq. 24): 1, or a forecast's perturbation.
+    contact_factor: f64,
+    /// A look-ahead steps up to this (s), as `Twin::look_ahead`.
+    look_ahead_max_step_s: Option<f64>,
 }
 
 impl ColumnTwin {
@@ -358,6 +364,9 @@ impl ColumnTwin {
             vapour_rate_kg_m2s: vec![0.0; model.water_index.len()],
             shape: None,
             mechanics_clock_s: f64::NEG_INFINITY,
+            removed_at_s: None,
+            contact_factor: 1.0,
+            look_ahead_max_step_s: None,
             model,
         };
         twin.evaluate_current();

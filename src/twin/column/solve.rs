@@ -15,6 +15,7 @@ impl ColumnTwin {
             self.target_k = sp;
         }
         let time = self.model.scene.time.clone();
+        let max_step_s = self.look_ahead_max_step_s.unwrap_or(time.max_step_s);
         let mut remaining = dt_s;
         while remaining > 1e-12 * dt_s {
             let h = next_piece(
@@ -22,14 +23,19 @@ impl ColumnTwin {
                 self.next_step_s,
                 self.last_step_s,
                 self.steps_since_restart,
-                time.max_step_s,
+                max_step_s,
             );
             match self.substep(h, inputs) {
                 Ok(()) => {
                     remaining -= h;
-                    self.next_step_s = (h * time.step_growth).min(time.max_step_s);
+                    self.next_step_s = (h * time.step_growth).min(max_step_s);
                     // The shape follows every `update_interval_s`, as the 2D twin's solid.
                     let interval = self.model.solid.as_ref().map_or(f64::INFINITY, |s| s.update_interval_s);
+                    let interval = if self.look_ahead_max_step_s.is_some() {
+                        interval.max(crate::twin::LOOK_AHEAD_MECHANICS_INTERVAL_S)
+                    } else {
+                        interval
+                    };
                     if self.placed_at_s.is_some() && self.clock_s - self.mechanics_clock_s >= interval * (1.0 - 1e-9) {
                         if let Err(e) = self.update_shape() {
                             // As the twin: the last shape is kept and the next update starts from it.
@@ -39,7 +45,9 @@ impl ColumnTwin {
                         }
                     }
                 }
-                Err(e @ TwinError::NotConverged { .. }) => match retry_step(h) {
+                // A singular matrix comes of an iterate gone astray, as a Newton failure does:
+                // both are retried shorter.
+                Err(e @ (TwinError::NotConverged { .. } | TwinError::Solver { .. })) => match retry_step(h) {
                     Some(shorter) => {
                         self.stats.retried_steps += 1;
                         self.next_step_s = shorter;
@@ -72,7 +80,7 @@ impl ColumnTwin {
         ratio: f64,
     ) -> Result<bool, TwinError> {
         let time = &self.model.scene.time;
-        let (tolerance_k, max_iterations) = (time.newton_tolerance_k, time.max_newton_iterations);
+        let (tolerance_k, max_iterations) = (self.newton_tolerance_k(), time.max_newton_iterations);
         let water_scale = self
             .model
             .water

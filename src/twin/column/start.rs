@@ -7,6 +7,16 @@
 use super::*;
 use crate::twin::Twin;
 
+impl ColumnModel {
+    /// The column of a 2D scene's axis: the same scene, its product as a column (keeping its
+    /// `[mechanics]`, which the column solves as a plate).
+    pub fn axis_of(scene: &Scene) -> Result<ColumnModel, TwinError> {
+        let mut column = scene.clone();
+        column.mesh.column = true;
+        ColumnModel::new(&column)
+    }
+}
+
 impl ColumnTwin {
     /// A column of `model` (the twin's scene as a column) in the state of `twin`'s axis now.
     pub fn from_axis(model: ColumnModel, twin: &Twin) -> Result<ColumnTwin, TwinError> {
@@ -53,6 +63,7 @@ impl ColumnTwin {
         column.previous_unknowns.copy_from_slice(&column.unknowns);
         column.clock_s = s2.clock_s;
         column.placed_at_s = s2.placed_at_s;
+        column.removed_at_s = s2.removed_at_s;
         column.signals = s2.signals;
         column.steps_since_restart = 0;
         column.evaluate_current();
@@ -61,5 +72,91 @@ impl ColumnTwin {
             column.update_shape()?;
         }
         Ok(column)
+    }
+}
+
+/// The look-ahead's Newton tolerance, as a multiple of the scene's (as `Twin`'s look-ahead).
+const LOOK_AHEAD_TOLERANCE_FACTOR: f64 = crate::twin::LOOK_AHEAD_TOLERANCE_FACTOR;
+
+impl ColumnTwin {
+    /// Makes this column a cheap look-ahead, as `Twin::look_ahead`: steps up to `max_step_s`,
+    /// Newton converged 100× more loosely, the shape re-solved every 60 s at most.
+    pub fn look_ahead(&mut self, max_step_s: f64) {
+        self.look_ahead_max_step_s = Some(max_step_s);
+    }
+
+    pub(super) fn newton_tolerance_k(&self) -> f64 {
+        let tolerance = self.model.scene.time.newton_tolerance_k;
+        if self.look_ahead_max_step_s.is_some() {
+            LOOK_AHEAD_TOLERANCE_FACTOR * tolerance
+        } else {
+            tolerance
+        }
+    }
+
+    /// Scales the contact conductance H_c (Eq. 24) from now on, e.g. for a forecast's range.
+    pub fn set_contact_conductance_factor(&mut self, factor: f64) {
+        self.contact_factor = factor;
+        self.factored_for = None;
+    }
+
+    /// The product comes off the pan to rest: convection on both faces, as `Twin::remove_product`.
+    pub fn remove_product(&mut self) -> Result<(), TwinError> {
+        if self.placed_at_s.is_none() || self.removed_at_s.is_some() {
+            return Err(TwinError::NotOnPan("take it off the pan"));
+        }
+        self.removed_at_s = Some(self.clock_s);
+        self.factored_for = None;
+        self.evaluate_current();
+        self.previous_moment.copy_from_slice(&self.moment);
+        self.steps_since_restart = 0;
+        self.next_step_s = self.model.scene.time.first_step_s;
+        Ok(())
+    }
+
+    /// The product rests off the pan.
+    pub fn resting(&self) -> bool {
+        self.removed_at_s.is_some()
+    }
+
+    /// Time since the hob was switched on (s), and since the product came off (s).
+    pub fn clock_s(&self) -> f64 {
+        self.clock_s
+    }
+
+    pub fn removed_at_s(&self) -> Option<f64> {
+        self.removed_at_s
+    }
+
+    /// Time since placement (s; 0 before), as `Outputs::time_s`.
+    pub fn time_since_placement_s(&self) -> f64 {
+        self.placed_at_s.map_or(0.0, |p| self.clock_s - p)
+    }
+
+    /// The core thermocouple's temperature (°C), as `Outputs::core_c`.
+    pub fn core_c(&self) -> f64 {
+        self.model
+            .product_temperature_at(&self.unknowns, self.model.scene.core_probe_height_m())
+            - ZERO_CELSIUS_K
+    }
+
+    /// Temperatures (°C) on the axis at reference heights `heights_m`, as the twin's centre line.
+    pub fn axis_temperatures_c<'a>(&'a self, heights_m: &'a [f64]) -> impl Iterator<Item = f64> + 'a {
+        heights_m
+            .iter()
+            .map(move |&z| self.model.product_temperature_at(&self.unknowns, z) - ZERO_CELSIUS_K)
+    }
+
+    /// The core thermocouple's position ± 1 mm (°C), as `Twin::core_band_c`.
+    pub fn core_band_c(&self) -> [f64; 2] {
+        let (core, height) = (
+            self.model.scene.core_probe_height_m(),
+            self.model.scene.product.height_m,
+        );
+        [-1e-3, 1e-3].map(|dz| {
+            self.model
+                .product_temperature_at(&self.unknowns, (core + dz).clamp(0.0, height))
+                - ZERO_CELSIUS_K
+        })
     }
 }
