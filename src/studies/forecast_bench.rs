@@ -218,7 +218,20 @@ fn timed(repeats: usize, mut make: impl FnMut() -> Result<doneness::Forecast, Tw
 /// Makes the reference forecast (the full fork) and the column's (the 1D column started from the
 /// twin's axis) on every state of [`state_set`], `repeats` times each, the shipped scenes loaded
 /// from `scenes_dir` by name. The Markdown table, a row per state, and the summary.
-pub fn run_set(scenes_dir: &std::path::Path, repeats: usize, log: &mut dyn FnMut(&str)) -> Result<String, TwinError> {
+///
+/// `radial` (elements along r, grading) replaces the scenes' radial mesh: the reference on a finer
+/// mesh than the shipped one (docs/performance.md, "The state set").
+pub fn run_set(
+    scenes_dir: &std::path::Path,
+    repeats: usize,
+    radial: Option<(usize, f64)>,
+    log: &mut dyn FnMut(&str),
+) -> Result<String, TwinError> {
+    if radial.is_some_and(|(n, g)| n == 0 || !(g.is_finite() && g >= 1.0)) {
+        return Err(TwinError::InvalidInput(
+            "the radial mesh needs at least one element and a grading ≥ 1".into(),
+        ));
+    }
     if repeats == 0 {
         return Err(TwinError::InvalidInput(
             "the forecast benchmark needs at least 1 repeat".into(),
@@ -235,7 +248,12 @@ pub fn run_set(scenes_dir: &std::path::Path, repeats: usize, log: &mut dyn FnMut
     for (k, state) in state_set().iter().enumerate() {
         if !loaded.contains_key(&state.scene) {
             let path = scenes_dir.join(format!("{}.toml", state.scene));
-            loaded.insert(state.scene.clone(), (Scene::load(&path)?, Default::default()));
+            let mut scene = Scene::load(&path)?;
+            if let Some((elements, grading)) = radial {
+                scene.mesh.product_radial = elements;
+                scene.mesh.product_radial_grading = grading;
+            }
+            loaded.insert(state.scene.clone(), (scene, Default::default()));
         }
         let (scene, columns) = loaded.get_mut(&state.scene).expect("loaded above");
         let (twin, tracker, inputs) = prepare(scene, state)?;

@@ -215,6 +215,13 @@ pub struct ForecastArgs {
     /// Also write the `--states` table as Markdown to this file.
     #[arg(long)]
     markdown: Option<PathBuf>,
+    /// With `--states`: the product's elements along r instead of each scene's (the reference on
+    /// a finer radial mesh).
+    #[arg(long)]
+    radial_elements: Option<usize>,
+    /// With `--radial-elements`: the ratio of the largest to the smallest element along r.
+    #[arg(long, default_value_t = 1.0)]
+    radial_grading: f64,
 }
 
 pub fn bench(args: BenchArgs) -> Result<()> {
@@ -247,7 +254,8 @@ pub fn bench(args: BenchArgs) -> Result<()> {
             finish(&table, a.markdown)
         }
         Some(Study::Forecast(a)) if a.states => {
-            let table = forecast_bench::run_set(&a.scenes_dir, a.repeats, &mut |line| eprintln!("{line}"))?;
+            let radial = a.radial_elements.map(|n| (n, a.radial_grading));
+            let table = forecast_bench::run_set(&a.scenes_dir, a.repeats, radial, &mut |line| eprintln!("{line}"))?;
             finish(&table, a.markdown)
         }
         Some(Study::Forecast(a)) => {
