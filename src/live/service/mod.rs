@@ -19,10 +19,12 @@
 mod admission;
 mod config;
 mod publish;
+mod step;
 
 use admission::*;
 use publish::*;
 pub use publish::{prediction_payloads, try_put_json};
+use step::*;
 
 use std::collections::{BTreeMap, HashMap};
 use std::sync::{Arc, Mutex};
@@ -590,113 +592,6 @@ async fn take_inbox(
         arrived.push((id, new.inputs));
     }
     arrived
-}
-
-/// What a round's stepping did.
-struct Stepped {
-    /// Inputs the drivers refused.
-    refused: u64,
-    /// Drivers that had inputs to apply.
-    drivers: usize,
-    /// Wall time (s) each driver that already had a twin took.
-    apply_times_s: Vec<f64>,
-}
-
-/// Threads a round's drivers are spread over: one per core.
-fn step_threads() -> usize {
-    static THREADS: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
-    *THREADS.get_or_init(|| std::thread::available_parallelism().map_or(2, |n| n.get()))
-}
-
-/// Applies each hob's new inputs to its driver, stepping its twin, off the async executor on one
-/// blocking thread per core.
-async fn step_all(
-    twins: &mut BTreeMap<String, HobTwin>,
-    arrived: Vec<(String, Vec<HobInput>)>,
-    context: &DriverContext,
-    period_s: f64,
-) -> Stepped {
-    let mut arrived: HashMap<String, Vec<HobInput>> = arrived.into_iter().collect();
-    let mut jobs: Vec<(String, HobDriver, Vec<HobInput>)> = Vec::new();
-    let mut refused = 0;
-    for (id, hob) in twins.iter_mut() {
-        let new = arrived.remove(id).unwrap_or_default();
-        if new.is_empty() && hob.backlog.is_empty() {
-            continue;
-        }
-        let mut inputs = std::mem::take(&mut hob.backlog);
-        inputs.extend(new);
-        if inputs.len() > MAX_QUEUED_INPUTS {
-            let excess = inputs.len() - MAX_QUEUED_INPUTS;
-            inputs.truncate(MAX_QUEUED_INPUTS);
-            hob.driver.rejected += excess as u64;
-            refused += excess as u64;
-            hob.driver.last_rejection = Some(format!(
-                "{excess} inputs refused: more than {MAX_QUEUED_INPUTS} wait for the twin, whose clock is \
-                 behind the hob's"
-            ));
-        }
-        let placeholder = HobDriver::new(&hob.driver.scene);
-        jobs.push((id.clone(), std::mem::replace(&mut hob.driver, placeholder), inputs));
-    }
-    let drivers = jobs.len();
-    let mut apply_times_s = Vec::with_capacity(drivers);
-    if jobs.is_empty() {
-        return Stepped {
-            refused,
-            drivers,
-            apply_times_s,
-        };
-    }
-    let per_thread = drivers.div_ceil(step_threads());
-    let run = |batch: Vec<(String, HobDriver, Vec<HobInput>)>| {
-        let context = context.clone();
-        tokio::task::spawn_blocking(move || {
-            batch
-                .into_iter()
-                .map(|(id, mut driver, inputs)| {
-                    let rejected = driver.rejected;
-                    // A twin's first step (building it, and the model if it is the scene's first)
-                    // is not what it costs per step after.
-                    let had_twin = driver.twin().is_some();
-                    let began = Instant::now();
-                    let deadline = began + Duration::from_secs_f64(HOB_SHARE_OF_PERIOD * period_s);
-                    let (steps, backlog) = driver.apply_until(inputs, &context, deadline);
-                    let apply_s = had_twin.then(|| began.elapsed().as_secs_f64());
-                    let newly_rejected = driver.rejected - rejected;
-                    (id, driver, steps.last().copied(), newly_rejected, apply_s, backlog)
-                })
-                .collect::<Vec<_>>()
-        })
-    };
-    let mut batches = Vec::new();
-    while !jobs.is_empty() {
-        let rest = jobs.split_off(per_thread.min(jobs.len()));
-        batches.push(run(std::mem::replace(&mut jobs, rest)));
-    }
-    for batch in batches {
-        let batch = match batch.await {
-            Ok(batch) => batch,
-            Err(e) => {
-                tracing::error!("twin step task: {e}");
-                continue;
-            }
-        };
-        for (id, driver, fresh, newly_refused, apply_s, backlog) in batch {
-            refused += newly_refused;
-            apply_times_s.extend(apply_s);
-            if let Some(hob) = twins.get_mut(&id) {
-                hob.driver = driver;
-                hob.fresh = fresh;
-                hob.backlog = backlog;
-            }
-        }
-    }
-    Stepped {
-        refused,
-        drivers,
-        apply_times_s,
-    }
 }
 
 fn status_of(hob: &HobTwin, service: &str, now_s: f64, stale_after_s: f64, overruns: u64, factor: f64) -> Status {
