@@ -101,18 +101,28 @@ fn the_1d_solver_matches_the_column_solved_by_the_2d_twin() {
     }
 }
 
+/// With the burger's `[mechanics]` too: the shrinking column's balances close as the rigid one's.
 #[test]
 fn the_1d_solver_conserves_energy_and_water() {
-    for name in [
+    let mut shrinking = Scene::load(std::path::Path::new("twin-config/burger-f5.toml")).unwrap();
+    shrinking.mesh.column = true;
+    let scenes = [
         "burger-f5",
         "gel-f5",
         "mechanisms/burger-f2-swelling",
         "mechanisms/burger-f5-vapour",
         "mechanisms/burger-f5-cushion",
         "mechanisms/gel-f5-drainage",
-    ] {
-        let scene = column_scene(name);
+    ]
+    .map(|name| (name.to_string(), column_scene(name)))
+    .into_iter()
+    .chain([("burger-f5, shrinking".to_string(), shrinking)]);
+    for (name, scene) in scenes {
         let sim = hobtwin::studies::simulate::simulate(&scene, |_| {}).unwrap();
+        if scene.mechanics.is_some() {
+            let shrinkage = sim.rows.last().and_then(|r| r.outputs.shrinkage_pct);
+            assert!(shrinkage.is_some_and(|s| s > 1.0), "{name}: {shrinkage:?}");
+        }
         let (energy, water) = (sim.energy_balance, sim.water_balance.unwrap());
         // Exact but for the Newton tolerance (10⁻⁴ K on every step), as the 2D twin's. The 1D
         // solver reports its balances scaled to the whole product, and so is the bound.
@@ -351,35 +361,6 @@ fn the_shrinking_column_follows_the_2d_twins_axis() {
         a.core_c
     );
     assert!((thickness / axis_top - 1.0).abs() < 0.005, "{thickness} vs {axis_top}");
-}
-
-/// Goal: the shrinking column's energy and water balances close as the rigid one's.
-#[test]
-fn the_shrinking_column_conserves_energy_and_water() {
-    let mut scene = Scene::load(std::path::Path::new("twin-config/burger-f5.toml")).unwrap();
-    scene.mesh.column = true;
-    let sim = hobtwin::studies::simulate::simulate(&scene, |_| {}).unwrap();
-    let (energy, water) = (sim.energy_balance, sim.water_balance.unwrap());
-    let whole = Scene {
-        mesh: hobtwin::scene::MeshConfig {
-            column: false,
-            ..scene.mesh.clone()
-        },
-        ..scene.clone()
-    };
-    let (energy_bound, water_bound) = (
-        common::newton_energy_bound_j(&whole, sim.steps),
-        common::newton_water_bound_kg(&whole, sim.steps),
-    );
-    println!(
-        "energy residual {:.2e} J (bound {energy_bound:.1e}), water {:.2e} kg (bound {water_bound:.1e}); shrinkage {:?} %",
-        energy.residual_j,
-        water.residual_kg,
-        sim.rows.last().and_then(|r| r.outputs.shrinkage_pct)
-    );
-    assert!(energy.residual_j.abs() <= energy_bound, "{energy:?}");
-    assert!(water.residual_kg.abs() <= water_bound, "{water:?}");
-    assert!(sim.rows.last().and_then(|r| r.outputs.shrinkage_pct).unwrap() > 1.0);
 }
 
 /// Goal: a column started from a 2D twin's axis (`ColumnTwin::from_axis`) forecasts that axis: run
