@@ -229,15 +229,6 @@ impl DonenessTracker {
             last_time_s: self.last_time_s,
         }
     }
-
-    /// The least-treated point's log reduction so far.
-    #[allow(dead_code)]
-    fn least_log_reduction(&self) -> f64 {
-        self.ledgers
-            .iter()
-            .map(|l| l.log_reduction)
-            .fold(f64::INFINITY, f64::min)
-    }
 }
 
 impl DonenessState {
