@@ -162,12 +162,15 @@ struct HobTwin {
     last_input: Instant,
     /// Order of admission: the newest twins are shed first.
     admitted: u64,
-    /// Inputs that arrived but were not applied within the hob's share of a step, in order.
+    /// Inputs that arrived but were not applied within the hob's share of the period, in order.
     backlog: Vec<HobInput>,
+    /// Wall time its twin's steps took in this step period so far (s).
+    stepping_s: f64,
 }
 
-/// A hob's inputs are applied for at most this fraction of the step period per step; the rest
-/// wait for the next step (see [`HobDriver::apply_until`]).
+/// A hob's inputs are applied for at most this fraction of each step period, over all the rounds
+/// of the period; the rest wait for the next period (see [`HobDriver::apply_until`]). A hob
+/// whose clock races ahead therefore catches up at half a core, however often samples arrive.
 const HOB_SHARE_OF_PERIOD: f64 = 0.5;
 
 /// Shed twins once this many steps in a row took longer than the period (and the twins'
@@ -371,6 +374,10 @@ async fn serve(session: &Session, config: ServeConfig, shutdown: Shutdown) -> Re
         };
         let now_s = service_time(start, &config);
         let began = Instant::now();
+        if housekeeping {
+            // A new step period: every hob has its whole share of it again.
+            twins.values_mut().for_each(|hob| hob.stepping_s = 0.0);
+        }
         let inputs = take_inbox(&config, session, &inbox, &mut twins, &mut admission, &mut report, now_s).await;
         let stepped = step_all(&mut twins, inputs, &context, period.as_secs_f64()).await;
         report.rejected_inputs += stepped.refused;
@@ -572,6 +579,7 @@ async fn take_inbox(
                     last_input,
                     admitted: admission.admitted,
                     backlog: Vec::new(),
+                    stepping_s: 0.0,
                 },
             );
             admission.admitted += 1;

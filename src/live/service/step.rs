@@ -13,6 +13,10 @@ pub(super) struct Stepped {
     pub(super) apply_times_s: Vec<f64>,
 }
 
+/// A hob's driver taken out for a round, its inputs, and the wall time (s) left of its share of
+/// the period.
+type Job = (String, HobDriver, Vec<HobInput>, f64);
+
 /// Threads a round's drivers are spread over: one per core.
 pub(super) fn step_threads() -> usize {
     static THREADS: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
@@ -28,7 +32,7 @@ pub(super) async fn step_all(
     period_s: f64,
 ) -> Stepped {
     let mut arrived: HashMap<String, Vec<HobInput>> = arrived.into_iter().collect();
-    let mut jobs: Vec<(String, HobDriver, Vec<HobInput>)> = Vec::new();
+    let mut jobs: Vec<Job> = Vec::new();
     let mut refused = 0;
     for (id, hob) in twins.iter_mut() {
         let new = arrived.remove(id).unwrap_or_default();
@@ -37,6 +41,12 @@ pub(super) async fn step_all(
         }
         let mut inputs = std::mem::take(&mut hob.backlog);
         inputs.extend(new);
+        let share_left_s = HOB_SHARE_OF_PERIOD * period_s - hob.stepping_s;
+        if share_left_s <= 0.0 && hob.driver.twin().is_some() {
+            // Its share of this period is spent: its inputs wait for the next one.
+            hob.backlog = inputs;
+            continue;
+        }
         if inputs.len() > MAX_QUEUED_INPUTS {
             let excess = inputs.len() - MAX_QUEUED_INPUTS;
             inputs.truncate(MAX_QUEUED_INPUTS);
@@ -48,7 +58,12 @@ pub(super) async fn step_all(
             ));
         }
         let placeholder = HobDriver::new(&hob.driver.scene);
-        jobs.push((id.clone(), std::mem::replace(&mut hob.driver, placeholder), inputs));
+        jobs.push((
+            id.clone(),
+            std::mem::replace(&mut hob.driver, placeholder),
+            inputs,
+            share_left_s.max(0.0),
+        ));
     }
     let drivers = jobs.len();
     let mut apply_times_s = Vec::with_capacity(drivers);
@@ -60,18 +75,18 @@ pub(super) async fn step_all(
         };
     }
     let per_thread = drivers.div_ceil(step_threads());
-    let run = |batch: Vec<(String, HobDriver, Vec<HobInput>)>| {
+    let run = |batch: Vec<Job>| {
         let context = context.clone();
         tokio::task::spawn_blocking(move || {
             batch
                 .into_iter()
-                .map(|(id, mut driver, inputs)| {
+                .map(|(id, mut driver, inputs, share_s)| {
                     let rejected = driver.rejected;
                     // A twin's first step (building it, and the model if it is the scene's first)
                     // is not what it costs per step after.
                     let had_twin = driver.twin().is_some();
                     let began = Instant::now();
-                    let deadline = began + Duration::from_secs_f64(HOB_SHARE_OF_PERIOD * period_s);
+                    let deadline = began + Duration::from_secs_f64(share_s);
                     let (steps, backlog) = driver.apply_until(inputs, &context, deadline);
                     let apply_s = had_twin.then(|| began.elapsed().as_secs_f64());
                     let newly_rejected = driver.rejected - rejected;
@@ -100,6 +115,7 @@ pub(super) async fn step_all(
                 hob.driver = driver;
                 hob.fresh = fresh;
                 hob.backlog = backlog;
+                hob.stepping_s += apply_s.unwrap_or(0.0);
             }
         }
     }
