@@ -127,6 +127,7 @@ fn fuzz_context() -> &'static DriverContext {
             models: ModelCache::default(),
             forecast_interval_s: Some(0.0),
             forecasts: None,
+            late_forecasts: crate::live::driver::LateForecasts::Wait,
         }
     })
 }

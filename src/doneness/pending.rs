@@ -56,6 +56,15 @@ impl PendingForecast {
         true
     }
 
+    /// The forecast if it has been made; `None` while it is asked for or being made (nothing is
+    /// made or waited for here).
+    pub fn try_take(&self) -> Option<Result<Forecast, String>> {
+        match &*self.lock() {
+            Progress::Made(made) => Some((**made).clone()),
+            Progress::Asked(_) | Progress::Making => None,
+        }
+    }
+
     /// The forecast: made here if no one has begun it, else waited for.
     pub fn take(&self) -> Result<Forecast, String> {
         let mut progress = self.lock();

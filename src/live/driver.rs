@@ -79,6 +79,20 @@ pub enum InputChoice {
     Power,
 }
 
+/// `--late-forecasts`: what a step does when the forecast it is to publish (asked for
+/// `doneness.forecast_lag_s` earlier) is not made yet.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum LateForecasts {
+    /// It steps on without it; the forecast is published by the first step after it is made. A
+    /// step never waits for a forecast, and the predictions equal `simulate --replay`'s as long as
+    /// every forecast is made within its lag (the service counts those that were not).
+    #[default]
+    Later,
+    /// It waits for it (or makes it): the predictions equal `simulate --replay`'s however long the
+    /// forecasts take, and a slow forecast delays the step.
+    Wait,
+}
+
 /// What drives a hob's twin, chosen from what the hob publishes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum InputMode {
@@ -240,8 +254,10 @@ pub struct DriverContext {
     /// `doneness.forecast_interval_s`; 0: none.
     pub forecast_interval_s: Option<f64>,
     /// Threads that make the forecasts in the background (the live service's); without them a
-    /// forecast is made by the step that publishes it. The same forecasts either way.
+    /// forecast is made by the step that publishes it.
     pub forecasts: Option<ForecastPool>,
+    /// Whether a step waits for a forecast the threads have not made by its time (with threads).
+    pub late_forecasts: LateForecasts,
 }
 
 /// One step of a twin: its outputs and the source time of the driving sample it used.
@@ -283,6 +299,11 @@ pub struct HobDriver {
     forecast_interval_s: Option<f64>,
     /// The context's forecast threads.
     forecasts: Option<ForecastPool>,
+    late_policy: LateForecasts,
+    /// The pending forecast was not made by the step it was due at.
+    pending_late: bool,
+    /// Forecasts not made by the step they were due at (published by a later one).
+    pub late_forecasts: u64,
     pub rejected: u64,
     pub last_rejection: Option<String>,
 }
@@ -308,6 +329,9 @@ impl HobDriver {
             forecast_due_s: f64::NEG_INFINITY,
             forecast_interval_s: None,
             forecasts: None,
+            late_policy: LateForecasts::Wait,
+            pending_late: false,
+            late_forecasts: 0,
             rejected: 0,
             last_rejection: None,
         }
@@ -373,6 +397,7 @@ impl HobDriver {
         if self.forecasts.is_none() {
             self.forecasts = ctx.forecasts.clone();
         }
+        self.late_policy = ctx.late_forecasts;
         match input {
             HobInput::Pan {
                 temperature_c,
@@ -515,21 +540,35 @@ impl HobDriver {
         let now = tracker.update(twin)?;
         let config = tracker.config().clone();
         let interval = self.forecast_interval_s.unwrap_or(config.forecast_interval_s);
-        let publish = |pending: &PendingForecast, asked_at_s: f64, due_s: &mut f64, forecast: &mut Option<Forecast>| {
-            match pending.take() {
-                Ok(f) => {
-                    // A costly forecast defers the next one: its share of a core stays bounded.
-                    let work = f.newton_iterations as f64 / config.forecast_newton_per_interval as f64;
-                    *due_s = asked_at_s + interval * work.max(1.0);
-                    *forecast = Some(f);
+        let publish =
+            |made: Result<Forecast, String>, asked_at_s: f64, due_s: &mut f64, forecast: &mut Option<Forecast>| {
+                match made {
+                    Ok(f) => {
+                        // A costly forecast defers the next one: its share of a core stays bounded.
+                        let work = f.newton_iterations as f64 / config.forecast_newton_per_interval as f64;
+                        *due_s = asked_at_s + interval * work.max(1.0);
+                        *forecast = Some(f);
+                    }
+                    Err(e) => tracing::warn!("doneness forecast failed: {e}"),
                 }
-                Err(e) => tracing::warn!("doneness forecast failed: {e}"),
-            }
-        };
+            };
         if let Some((asked_at_s, from_s, pending)) = &self.pending {
             if at_s >= from_s - STEP_TOLERANCE_S {
-                publish(pending, *asked_at_s, &mut self.forecast_due_s, &mut self.forecast);
-                self.pending = None;
+                // Without forecast threads no one else would make it.
+                let wait = self.late_policy == LateForecasts::Wait || self.forecasts.is_none();
+                let made = if wait { Some(pending.take()) } else { pending.try_take() };
+                match made {
+                    Some(made) => {
+                        publish(made, *asked_at_s, &mut self.forecast_due_s, &mut self.forecast);
+                        self.pending = None;
+                    }
+                    // Counted once, at the step it missed.
+                    None if !self.pending_late => {
+                        self.pending_late = true;
+                        self.late_forecasts += 1;
+                    }
+                    None => {}
+                }
             }
         }
         if interval > 0.0 && self.pending.is_none() && at_s >= self.forecast_due_s - STEP_TOLERANCE_S {
@@ -540,8 +579,9 @@ impl HobDriver {
                     pool.submit(pending.clone());
                 }
                 self.pending = Some((at_s, at_s + config.forecast_lag_s, pending));
+                self.pending_late = false;
             } else {
-                publish(&pending, at_s, &mut self.forecast_due_s, &mut self.forecast);
+                publish(pending.take(), at_s, &mut self.forecast_due_s, &mut self.forecast);
             }
         }
         let mut state = DonenessState::of(&now, self.forecast.as_ref());
@@ -698,6 +738,76 @@ mod tests {
         );
         assert_eq!(InputTopic::parse_key("lab/", "hob/7/event"), None);
         assert_eq!(InputTopic::parse_key("", "hob/7/unknown"), None);
+    }
+
+    /// Goal: with [`LateForecasts::Later`] the step a forecast is due at does not wait for a
+    /// forecast no thread has made: it steps on without it, counts it late, and a later step
+    /// publishes it once made; with [`LateForecasts::Wait`] the due step makes it itself.
+    #[test]
+    fn a_step_waits_for_a_late_forecast_only_when_told_to() {
+        let scene = crate::scene::Scene::load(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/twin-config/burger-f2-heat-only.toml"
+        ))
+        .unwrap()
+        .refined_in(crate::scene::Refinement::Mesh, 0.5);
+        let lag_s = scene.doneness.forecast_lag_s;
+        assert!(lag_s >= 1.0, "the scene's lag spans a step: {lag_s} s");
+        let (pool, asked) = ForecastPool::without_threads();
+        let context = |late_forecasts| DriverContext {
+            scenes: Arc::new(BTreeMap::from([("burger-f2".to_string(), scene.clone())])),
+            default_scene: "burger-f2".into(),
+            input: InputChoice::Auto,
+            step_s: 1.0,
+            models: Default::default(),
+            forecast_interval_s: Some(600.0),
+            forecasts: Some(pool.clone()),
+            late_forecasts,
+        };
+        let pan = |t: f64| HobInput::Pan {
+            temperature_c: 137.0,
+            source_time_s: t,
+        };
+        let placed = HobInput::Event(crate::live::payload::Event {
+            event: crate::live::payload::EventKind::Placed,
+            scene: None,
+            source_time_s: 0.0,
+        });
+        let forecast_at = |driver: &mut HobDriver, ctx: &DriverContext, t: f64| {
+            let steps = driver.apply(vec![pan(t)], ctx);
+            let step = steps.last().expect("a sample a step on is a step");
+            step.doneness.expect("a placed product has doneness").forecast.is_some()
+        };
+
+        let later = context(LateForecasts::Later);
+        let mut driver = HobDriver::new("burger-f2");
+        driver.apply(vec![pan(0.0), placed.clone()], &later);
+        let first = (1..=(lag_s.ceil() as i32 + 3)).map(|k| forecast_at(&mut driver, &later, k as f64));
+        assert!(
+            !first.into_iter().any(|f| f),
+            "no one made the forecast, and no step waited for it"
+        );
+        assert_eq!(driver.late_forecasts, 1, "counted once, at the step it was due");
+        let pending = asked.try_recv().expect("the forecast went to the threads");
+        assert!(pending.make(), "no one had begun it");
+        let t = lag_s.ceil() + 4.0;
+        assert!(
+            forecast_at(&mut driver, &later, t),
+            "the next step publishes it once made"
+        );
+
+        let wait = context(LateForecasts::Wait);
+        let mut driver = HobDriver::new("burger-f2");
+        driver.apply(vec![pan(0.0), placed], &wait);
+        // Asked for at the first step after placement, due a lag later.
+        let due = lag_s.ceil() as usize + 1;
+        let published: Vec<bool> = (1..=due).map(|k| forecast_at(&mut driver, &wait, k as f64)).collect();
+        assert_eq!(
+            published.iter().position(|&f| f),
+            Some(due - 1),
+            "the due step made it itself: {published:?}"
+        );
+        assert_eq!(driver.late_forecasts, 0);
     }
 
     #[test]

@@ -41,6 +41,14 @@ impl ForecastPool {
         Ok(ForecastPool { queue })
     }
 
+    /// A pool with no threads: what is submitted waits in the returned queue, made by no one
+    /// unless the test makes it.
+    #[cfg(test)]
+    pub(crate) fn without_threads() -> (ForecastPool, mpsc::Receiver<Arc<PendingForecast>>) {
+        let (queue, asked) = mpsc::channel();
+        (ForecastPool { queue }, asked)
+    }
+
     /// Queues a forecast to be made in the background.
     pub fn submit(&self, pending: Arc<PendingForecast>) {
         // The threads end only with the last handle, so a send cannot fail while this one lives;

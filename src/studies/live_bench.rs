@@ -52,6 +52,9 @@ pub struct LiveRun {
     /// doneness messages that carried none.
     pub forecast_age_s: [f64; 3],
     pub without_forecast: usize,
+    /// Forecasts the threads had not made by the step they were due at, over the whole run
+    /// (warm-up included); each was published by a later step.
+    pub late_forecasts: u64,
     /// CPU time of the process per wall second in the measured seconds (cores).
     pub cpu_cores: f64,
 }
@@ -298,12 +301,13 @@ async fn measure(
         ],
         forecast_age_s: [percentile(&age, 0.5), percentile(&age, 0.99), last(&age)],
         without_forecast,
+        late_forecasts: report.late_forecasts,
         cpu_cores,
     })
 }
 
 /// The Markdown table's heading row.
-pub const TABLE_HEAD: &str = "| scene | burgers | forecasts every (s) | predictions | overruns | round p50 / p99 (ms) | latency p50 / p99 / max (ms) | forecast age p50 / p99 / max (s) | doneness without a forecast | CPU (cores) |\n|---|---|---|---|---|---|---|---|---|---|\n";
+pub const TABLE_HEAD: &str = "| scene | burgers | forecasts every (s) | predictions | overruns | round p50 / p99 (ms) | latency p50 / p99 / max (ms) | forecast age p50 / p99 / max (s) | doneness without a forecast | late forecasts (whole run) | CPU (cores) |\n|---|---|---|---|---|---|---|---|---|---|---|\n";
 
 /// One run as a Markdown table row.
 pub fn row(r: &LiveRun) -> String {
@@ -312,19 +316,20 @@ pub fn row(r: &LiveRun) -> String {
     } else {
         "off".into()
     };
-    let (age, without) = if r.forecast_interval_s > 0.0 {
+    let (age, without, late) = if r.forecast_interval_s > 0.0 {
         (
             format!(
                 "{:.1} / {:.1} / {:.1}",
                 r.forecast_age_s[0], r.forecast_age_s[1], r.forecast_age_s[2]
             ),
             r.without_forecast.to_string(),
+            r.late_forecasts.to_string(),
         )
     } else {
-        ("–".into(), "–".into())
+        ("–".into(), "–".into(), "–".into())
     };
     format!(
-        "| {} | {} | {interval} | {} | {} | {:.1} / {:.1} | {:.1} / {:.1} / {:.0} | {age} | {without} | {:.2} |",
+        "| {} | {} | {interval} | {} | {} | {:.1} / {:.1} | {:.1} / {:.1} / {:.0} | {age} | {without} | {late} | {:.2} |",
         r.scene,
         r.burgers,
         r.steps,

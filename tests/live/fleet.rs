@@ -138,6 +138,7 @@ async fn two_shards_serve_four_hobs_and_survive_each_other() {
             _ => {}
         }
     }
+    println!("core temperatures per hob: {cores:?}");
     for id in hobs {
         assert_eq!(
             services.get(id).map(|s| s.len()),

@@ -25,6 +25,9 @@ fn serve_config(prefix: &str, speed: f64, forecast_interval_s: f64) -> ServeConf
         .speed(speed)
         .admit_below_load(f64::INFINITY)
         .forecast_interval_s(Some(forecast_interval_s))
+        // At 50× a forecast takes longer than its lag: the steps wait for it, as the offline
+        // replay's do.
+        .late_forecasts(hobtwin::live::driver::LateForecasts::Wait)
 }
 
 /// `time_s` of a prediction payload.
@@ -264,6 +267,7 @@ fn a_replayed_measured_pan_reports_the_recorded_pan_temperature_and_power() {
         models: Default::default(),
         forecast_interval_s: None,
         forecasts: None,
+        late_forecasts: hobtwin::live::driver::LateForecasts::Wait,
     };
     let hob = session.pick_hob(None).unwrap();
     let run = hobtwin::studies::simulate::simulate_replay(&session, &hob, "", &context, |_| {});

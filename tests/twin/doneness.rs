@@ -421,6 +421,7 @@ fn the_doneness_state_follows_the_cook() {
         models: Default::default(),
         forecast_interval_s: Some(60.0),
         forecasts: None,
+        late_forecasts: hobtwin::live::driver::LateForecasts::Wait,
     };
     let mut driver = HobDriver::new("burger-f2");
     let event = |kind: EventKind, t: f64| {

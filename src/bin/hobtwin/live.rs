@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 
 use hobtwin::live::demo::{self, DemoConfig};
-use hobtwin::live::driver::InputChoice;
+use hobtwin::live::driver::{InputChoice, LateForecasts};
 use hobtwin::live::emulator::{self, EmulatorConfig};
 use hobtwin::live::payload::parse_level;
 use hobtwin::live::service::{self, ServeConfig};
@@ -168,6 +168,11 @@ pub struct ServeArgs {
     /// `doneness.forecast_interval_s`, 5 s; about 0.3 s of one core each); 0: none.
     #[arg(long)]
     forecast_interval: Option<f64>,
+    /// A forecast its thread has not made by the step it is due at (`doneness.forecast_lag_s`
+    /// after it was asked for): published by a later step (`later`: a step never waits), or
+    /// waited for (`wait`: the predictions are `simulate --replay`'s however slow the forecasts).
+    #[arg(long, value_enum, default_value_t = LateForecasts::Later)]
+    late_forecasts: LateForecasts,
     /// Serve at most this many hobs at once; a new hob beyond it gets a `refused` status.
     #[arg(long, default_value_t = 1000)]
     max_hobs: usize,
@@ -198,7 +203,8 @@ pub async fn serve(args: ServeArgs) -> Result<()> {
         .max_hobs(args.max_hobs)
         .admit_below_load(args.admit_below_load)
         .input(args.input)
-        .forecast_interval_s(args.forecast_interval);
+        .forecast_interval_s(args.forecast_interval)
+        .late_forecasts(args.late_forecasts);
     let recorder = args.record.as_ref().map(|path| {
         let record = RecordConfig {
             keys: vec![

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 
-use hobtwin::live::driver::{DriverContext, InputChoice};
+use hobtwin::live::driver::{DriverContext, InputChoice, LateForecasts};
 use hobtwin::numerics::solver::LinearSolverKind;
 use hobtwin::scene::{Coupling, Integrator, NumericsOverride, Scene};
 use hobtwin::sessions::recording::read_recording;
@@ -152,7 +152,9 @@ fn simulate_replay(args: &SimulateArgs) -> Result<()> {
         step_s: r.step,
         models: Default::default(),
         forecast_interval_s: args.forecast_interval,
+        // No forecast threads: each step makes the forecast it publishes.
         forecasts: None,
+        late_forecasts: LateForecasts::Wait,
     };
     let run = sim::simulate_replay(
         &recording,

@@ -3,7 +3,7 @@
 use super::*;
 use std::collections::BTreeMap;
 
-pub use crate::live::driver::InputChoice;
+pub use crate::live::driver::{InputChoice, LateForecasts};
 use crate::scene::Scene;
 
 impl Default for ServeConfig {
@@ -23,6 +23,7 @@ impl Default for ServeConfig {
             admit_below_load: 0.7,
             input: InputChoice::Auto,
             forecast_interval_s: None,
+            late_forecasts: LateForecasts::Later,
         }
     }
 }
@@ -102,6 +103,10 @@ impl ServeConfig {
             forecast_interval_s,
             ..self
         }
+    }
+
+    pub fn late_forecasts(self, late_forecasts: LateForecasts) -> Self {
+        ServeConfig { late_forecasts, ..self }
     }
 
     pub(super) fn key(&self, rest: &str) -> String {

@@ -37,7 +37,8 @@ use zenoh::Session;
 
 pub use crate::live::driver::InputChoice;
 use crate::live::driver::{
-    DriverContext, DriverStep, HobDriver, HobInbox, HobInput, InputMode, InputTopic, ModelCache, MAX_QUEUED_INPUTS,
+    DriverContext, DriverStep, HobDriver, HobInbox, HobInput, InputMode, InputTopic, LateForecasts, ModelCache,
+    MAX_QUEUED_INPUTS,
 };
 use crate::live::forecast_pool::ForecastPool;
 use crate::live::payload::EventKind;
@@ -77,6 +78,8 @@ pub struct ServeConfig {
     /// Doneness forecasts every this many seconds of a hob's time; `None`: the scene's
     /// `doneness.forecast_interval_s` (5 s); 0: none.
     pub forecast_interval_s: Option<f64>,
+    /// Whether a step waits for a forecast its thread has not made in time (see [`LateForecasts`]).
+    pub late_forecasts: LateForecasts,
 }
 
 /// What a run did, returned at shutdown.
@@ -92,6 +95,9 @@ pub struct ServeReport {
     pub shed_hobs: u64,
     /// Inputs of refused hobs, not applied to any twin.
     pub dropped_inputs: u64,
+    /// Forecasts not made by the step they were due at (each published by a later step, unless
+    /// the steps wait for them).
+    pub late_forecasts: u64,
     /// Wall time of each round: taking the inputs, stepping the twins they complete, publishing
     /// (s); and when it began (wall s since the service started).
     pub step_wall_s: Vec<f64>,
@@ -345,6 +351,7 @@ async fn serve(session: &Session, config: ServeConfig, shutdown: Shutdown) -> Re
             ForecastPool::start(step_threads())
                 .map_err(|e| LiveError::Invalid(format!("starting the forecast threads: {e}")))?,
         ),
+        late_forecasts: config.late_forecasts,
     };
     let mut twins: BTreeMap<String, HobTwin> = BTreeMap::new();
     let mut report = ServeReport::default();
@@ -381,6 +388,7 @@ async fn serve(session: &Session, config: ServeConfig, shutdown: Shutdown) -> Re
         let inputs = take_inbox(&config, session, &inbox, &mut twins, &mut admission, &mut report, now_s).await;
         let stepped = step_all(&mut twins, inputs, &context, period.as_secs_f64()).await;
         report.rejected_inputs += stepped.refused;
+        report.late_forecasts += stepped.late_forecasts;
         let solve_s = began.elapsed().as_secs_f64();
         if stepped.drivers > 0 {
             report.steps += 1;

@@ -7,6 +7,8 @@ use super::*;
 pub(super) struct Stepped {
     /// Inputs the drivers refused.
     pub(super) refused: u64,
+    /// Forecasts that missed their step.
+    pub(super) late_forecasts: u64,
     /// Drivers that had inputs to apply.
     pub(super) drivers: usize,
     /// Wall time (s) each driver that already had a twin took.
@@ -34,6 +36,7 @@ pub(super) async fn step_all(
     let mut arrived: HashMap<String, Vec<HobInput>> = arrived.into_iter().collect();
     let mut jobs: Vec<Job> = Vec::new();
     let mut refused = 0;
+    let mut late_forecasts = 0;
     for (id, hob) in twins.iter_mut() {
         let new = arrived.remove(id).unwrap_or_default();
         if new.is_empty() && hob.backlog.is_empty() {
@@ -70,6 +73,7 @@ pub(super) async fn step_all(
     if jobs.is_empty() {
         return Stepped {
             refused,
+            late_forecasts: 0,
             drivers,
             apply_times_s,
         };
@@ -81,7 +85,7 @@ pub(super) async fn step_all(
             batch
                 .into_iter()
                 .map(|(id, mut driver, inputs, share_s)| {
-                    let rejected = driver.rejected;
+                    let (rejected, late) = (driver.rejected, driver.late_forecasts);
                     // A twin's first step (building it, and the model if it is the scene's first)
                     // is not what it costs per step after.
                     let had_twin = driver.twin().is_some();
@@ -89,8 +93,8 @@ pub(super) async fn step_all(
                     let deadline = began + Duration::from_secs_f64(share_s);
                     let (steps, backlog) = driver.apply_until(inputs, &context, deadline);
                     let apply_s = had_twin.then(|| began.elapsed().as_secs_f64());
-                    let newly_rejected = driver.rejected - rejected;
-                    (id, driver, steps.last().copied(), newly_rejected, apply_s, backlog)
+                    let newly = (driver.rejected - rejected, driver.late_forecasts - late);
+                    (id, driver, steps.last().copied(), newly, apply_s, backlog)
                 })
                 .collect::<Vec<_>>()
         })
@@ -108,8 +112,9 @@ pub(super) async fn step_all(
                 continue;
             }
         };
-        for (id, driver, fresh, newly_refused, apply_s, backlog) in batch {
+        for (id, driver, fresh, (newly_refused, newly_late), apply_s, backlog) in batch {
             refused += newly_refused;
+            late_forecasts += newly_late;
             apply_times_s.extend(apply_s);
             if let Some(hob) = twins.get_mut(&id) {
                 hob.driver = driver;
@@ -121,6 +126,7 @@ pub(super) async fn step_all(
     }
     Stepped {
         refused,
+        late_forecasts,
         drivers,
         apply_times_s,
     }
