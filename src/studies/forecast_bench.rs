@@ -194,6 +194,75 @@ pub fn forecast_times(f: &doneness::Forecast) -> Vec<(&'static str, Option<f64>)
     ]
 }
 
+/// The twin's own future from a state: what a forecast predicts, found by stepping the twin on
+/// (a fork of it) in the live twin's one-second steps at its own numerics, the pan held, until
+/// the product is safe or the forecast's horizon (or the rest) ends. The forecasts' look-aheads
+/// take longer steps, converge Newton more loosely and update the shrinkage less often; this is
+/// what they approximate.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Continued {
+    /// When the core thermocouple reaches the target, the cold spot does, and the lethality
+    /// target is met (s since placement), if within the horizon.
+    pub core_at_s: Option<f64>,
+    pub cold_spot_at_s: Option<f64>,
+    pub safe_at_s: Option<f64>,
+    /// Resting: when the cold spot peaks before the rest ends (s since placement).
+    pub rest_peak_at_s: Option<f64>,
+}
+
+/// Steps a fork of `twin` on as described at [`Continued`].
+pub fn continued(twin: &Twin, tracker: &doneness::DonenessTracker, inputs: &Inputs) -> Result<Continued, TwinError> {
+    let config = tracker.config().clone();
+    let (mut twin, mut tracker) = (twin.fork(), tracker.clone());
+    let resting = twin.resting();
+    let start_s = twin.outputs().time_s;
+    let until_s = match (resting, twin.state().removed_at_s) {
+        (true, Some(removed)) => start_s + (config.rest_s - (twin.state().clock_s - removed)).max(0.0),
+        _ => start_s + config.horizon_s,
+    };
+    let Some(mut last) = tracker.update(&twin) else {
+        return Err(TwinError::InvalidInput("the state has no placed product".into()));
+    };
+    let target = config.target_c;
+    let mut core_at_s = (last.core_c >= target).then_some(start_s);
+    let mut peak = (last.cold_spot_c, start_s);
+    while (resting || last.safe_at_s.is_none()) && twin.outputs().time_s < until_s - 1e-9 {
+        twin.step(1.0f64.min(until_s - twin.outputs().time_s), inputs)?;
+        let Some(now) = tracker.update(&twin) else { break };
+        if core_at_s.is_none() && now.core_c >= target {
+            let f = (target - last.core_c) / (now.core_c - last.core_c);
+            core_at_s = Some(last.time_s + f * (now.time_s - last.time_s));
+        }
+        if now.cold_spot_c > peak.0 {
+            peak = (now.cold_spot_c, now.time_s);
+        }
+        last = now;
+    }
+    Ok(Continued {
+        core_at_s,
+        cold_spot_at_s: last.target_reached_at_s.filter(|_| !resting),
+        safe_at_s: last.safe_at_s.filter(|_| !resting),
+        rest_peak_at_s: resting.then_some(peak.1),
+    })
+}
+
+impl Continued {
+    /// The times it gives and a forecast's, by name: the forecast's nominal arrivals.
+    fn against(&self, f: &doneness::Forecast) -> [(&'static str, Option<f64>, Option<f64>); 4] {
+        let rest = f.rest_now.as_ref().filter(|_| self.rest_peak_at_s.is_some());
+        [
+            ("core", self.core_at_s, f.core.at_s),
+            ("cold spot", self.cold_spot_at_s, f.cold_spot.at_s),
+            ("safe", self.safe_at_s, f.safe.at_s),
+            (
+                "rest: cold spot peak at",
+                self.rest_peak_at_s,
+                rest.map(|r| r.cold_spot_peak_at_s),
+            ),
+        ]
+    }
+}
+
 /// What one engine's forecast on one state took and gave.
 struct Timed {
     forecast: doneness::Forecast,
@@ -245,6 +314,36 @@ pub fn run_set(
     let mut loaded: std::collections::BTreeMap<String, (Scene, std::collections::BTreeMap<u64, ColumnModel>)> =
         Default::default();
     let (mut full_ms, mut column_ms, mut agreeing) = (Vec::new(), Vec::new(), 0);
+    let mut truth_table = String::from(
+        "| # | state | continued: core / cold spot / safe (s) | full fork's difference | column's difference | full within 1 % or 5 s | column within |\n|---|---|---|---|---|---|---|\n",
+    );
+    let (mut full_true, mut column_true) = (0, 0);
+    // A forecast's nominal times against the continuation: the worst difference, and whether
+    // every one agrees.
+    let against_truth = |truth: &Continued, f: Option<&doneness::Forecast>| -> (String, bool) {
+        let Some(f) = f else {
+            return ("failed".into(), false);
+        };
+        let times = truth.against(f);
+        let worst = times
+            .iter()
+            .filter_map(|(name, t, c)| Some((name, (*c)? - (*t)?, 100.0 * ((*c)? - (*t)?) / (*t)?)))
+            .max_by(|x, y| x.1.abs().total_cmp(&y.1.abs()));
+        let missing: Vec<&str> = times
+            .iter()
+            .filter(|(_, t, c)| t.is_some() != c.is_some())
+            .map(|(n, _, _)| *n)
+            .collect();
+        let text = match (worst, missing.is_empty()) {
+            (Some((name, d, pct)), true) => format!("{name} {d:+.1} s ({pct:+.2} %)"),
+            (Some((name, d, pct)), false) => {
+                format!("{name} {d:+.1} s ({pct:+.2} %); only one has {}", missing.join(", "))
+            }
+            (None, true) => "–".into(),
+            (None, false) => format!("only one has {}", missing.join(", ")),
+        };
+        (text, times.iter().all(|(_, t, c)| agrees(*t, *c)))
+    };
     for (k, state) in state_set().iter().enumerate() {
         if !loaded.contains_key(&state.scene) {
             let path = scenes_dir.join(format!("{}.toml", state.scene));
@@ -264,7 +363,24 @@ pub fn run_set(
         };
         let full = timed(repeats, || doneness::forecast(&twin, &tracker, &inputs))?;
         // A column that fails is a row that says so, not the end of the comparison.
-        let cheap = match timed(repeats, || doneness::column_forecast(&twin, &tracker, &inputs, column)) {
+        let cheap = timed(repeats, || doneness::column_forecast(&twin, &tracker, &inputs, column));
+        let truth = continued(&twin, &tracker, &inputs)?;
+        let (full_text, full_ok) = against_truth(&truth, Some(&full.forecast));
+        let (column_text, column_ok) = against_truth(&truth, cheap.as_ref().ok().map(|c| &c.forecast));
+        full_true += usize::from(full_ok);
+        column_true += usize::from(column_ok);
+        let yes_no = |ok: bool| if ok { "yes" } else { "**no**" };
+        truth_table.push_str(&format!(
+            "| {} | {} | {} / {} / {} | {full_text} | {column_text} | {} | {} |\n",
+            k + 1,
+            state.describe(),
+            fmt(truth.core_at_s),
+            fmt(truth.cold_spot_at_s),
+            fmt(truth.safe_at_s.or(truth.rest_peak_at_s)),
+            yes_no(full_ok),
+            yes_no(column_ok),
+        ));
+        let cheap = match cheap {
             Ok(cheap) => cheap,
             Err(e) => {
                 let row = format!(
@@ -334,6 +450,12 @@ pub fn run_set(
         column_ms[1],
         column_ms[9],
         full_ms.len()
+    ));
+    table.push_str(&format!(
+        "\nAgainst the twin's own future (a fork stepped on in one-second steps at the twin's numerics, the pan \
+         held; the resting states' third time is the cold spot's peak): every nominal time within 1 % or 5 s on \
+         {full_true} of {n} states for the full fork, {column_true} of {n} for the column.\n\n{truth_table}",
+        n = full_ms.len()
     ));
     Ok(table)
 }
