@@ -7,7 +7,7 @@ use std::sync::Arc;
 
 use crate::physics::lethality::{LethalityLedger, ThermalDeath};
 use crate::twin::column::ColumnTwin;
-use crate::twin::{CentreLine, Inputs, SolverStats, Twin, TwinError, TwinState};
+use crate::twin::{CentreLine, Inputs, LookAhead, SolverStats, Twin, TwinError, TwinState};
 
 use super::DonenessTracker;
 
@@ -17,7 +17,7 @@ pub(super) trait Ahead: Sized {
     type Kept;
     fn fork(&self) -> Self;
     /// Steps up to `max_step_s`, converged for a look-ahead.
-    fn look_ahead(&mut self, max_step_s: f64);
+    fn look_ahead(&mut self, numerics: LookAhead);
     fn set_contact_conductance_factor(&mut self, factor: f64);
     /// Follows another member's shape instead of solving its own (where shapes are solved by
     /// a costly solid; a plate solves its own).
@@ -101,8 +101,8 @@ impl Ahead for TwinAhead {
             line: self.line.clone(),
         }
     }
-    fn look_ahead(&mut self, max_step_s: f64) {
-        self.twin.look_ahead(max_step_s);
+    fn look_ahead(&mut self, numerics: LookAhead) {
+        self.twin.look_ahead(numerics);
     }
     fn set_contact_conductance_factor(&mut self, factor: f64) {
         self.twin.set_contact_conductance_factor(factor);
@@ -177,8 +177,8 @@ impl Ahead for ColumnAhead {
     fn fork(&self) -> Self {
         self.clone()
     }
-    fn look_ahead(&mut self, max_step_s: f64) {
-        self.column.look_ahead(max_step_s);
+    fn look_ahead(&mut self, numerics: LookAhead) {
+        self.column.look_ahead(numerics);
     }
     fn set_contact_conductance_factor(&mut self, factor: f64) {
         self.column.set_contact_conductance_factor(factor);

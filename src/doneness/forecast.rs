@@ -5,7 +5,7 @@ use serde::Serialize;
 use super::ahead::{cold_spot_c, Ahead, ColumnAhead, Lethality, TwinAhead};
 use super::{DonenessConfig, DonenessTracker, REST_CHECK_INTERVAL_S};
 use crate::twin::column::{ColumnModel, ColumnTwin};
-use crate::twin::{Inputs, Twin, TwinError};
+use crate::twin::{Inputs, LookAhead, Twin, TwinError};
 
 /// When something is forecast to happen (s since placement): the nominal look-ahead and the
 /// range over the ensemble; `None`: not within the horizon at the present plan (for `latest_s`:
@@ -148,7 +148,11 @@ fn look_ahead<A: Ahead>(
     let started = std::time::Instant::now();
     let target = config.target_c;
     let mut fork = twin.fork();
-    fork.look_ahead(config.forecast_step_s);
+    fork.look_ahead(LookAhead {
+        max_step_s: config.forecast_step_s,
+        newton_tolerance_factor: config.forecast_newton_tolerance_factor,
+        mechanics_interval_s: config.forecast_mechanics_interval_s,
+    });
     if factor != 1.0 {
         fork.set_contact_conductance_factor(factor);
     }

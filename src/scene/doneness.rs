@@ -32,6 +32,10 @@ pub struct DonenessConfig {
     pub forecast_newton_per_interval: usize,
     /// Largest step of a forecast's look-ahead (s).
     pub forecast_step_s: f64,
+    /// A look-ahead converges Newton this many times more loosely than the twin (–).
+    pub forecast_newton_tolerance_factor: f64,
+    /// A look-ahead updates the shrinkage at most this often (s of look-ahead).
+    pub forecast_mechanics_interval_s: f64,
     /// A forecast made from the twin at one step is published from the first step this much
     /// later (s of the hob's time): the live service makes it meanwhile on a background thread
     /// at the lowest priority, so that it delays no step, and a live and an offline run still
@@ -56,7 +60,9 @@ impl Default for DonenessConfig {
             horizon_s: 1800.0,
             forecast_interval_s: 5.0,
             forecast_newton_per_interval: 1000,
-            forecast_step_s: 20.0,
+            forecast_step_s: 10.0,
+            forecast_newton_tolerance_factor: 100.0,
+            forecast_mechanics_interval_s: 20.0,
             forecast_lag_s: 2.0,
             contact_conductance_uncertainty: 0.1,
             rest_s: 300.0,
@@ -94,11 +100,19 @@ impl DonenessConfig {
             ("cold_spot_skin_m", self.cold_spot_skin_m),
             ("rest_s", self.rest_s),
             ("forecast_lag_s", self.forecast_lag_s),
+            ("forecast_mechanics_interval_s", self.forecast_mechanics_interval_s),
             ("contact_conductance_uncertainty", self.contact_conductance_uncertainty),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 out.push((key.into(), format!("must be ≥ 0 (got {v})")));
             }
+        }
+        let factor = self.forecast_newton_tolerance_factor;
+        if !(factor.is_finite() && factor >= 1.0) {
+            out.push((
+                "forecast_newton_tolerance_factor".into(),
+                format!("must be ≥ 1: a look-ahead converges no tighter than the twin (got {factor})"),
+            ));
         }
         if self.forecast_newton_per_interval == 0 {
             out.push(("forecast_newton_per_interval".into(), "must be at least 1".into()));

@@ -162,13 +162,19 @@ pub struct SolverStats {
     /// its last equilibrium shape (its shrinkage held) until a later update converged.
     pub mechanics_held: usize,
 }
-/// A look-ahead ([`Twin::look_ahead`]) converges Newton this many times more loosely (0.01 K by
-/// default): a forecast's times move by far less than its range (docs/model.md).
-pub(crate) const LOOK_AHEAD_TOLERANCE_FACTOR: f64 = 100.0;
-
-/// A look-ahead updates the shrinkage at most this often (s): the shape changes slowly, and
-/// holding it for the whole horizon would slow the heating (the product thins as it shrinks).
-pub(crate) const LOOK_AHEAD_MECHANICS_INTERVAL_S: f64 = 60.0;
+/// How a look-ahead ([`Twin::look_ahead`], a forecast's run of a fork) trades accuracy for speed
+/// against the twin's own stepping (the scene's `[doneness]` `forecast_*` keys; docs/model.md,
+/// "forecast cadence and cost").
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LookAhead {
+    /// Largest step (s).
+    pub max_step_s: f64,
+    /// Newton converged this many times more loosely than the scene's tolerance (–).
+    pub newton_tolerance_factor: f64,
+    /// The shrinkage updated at most this often (s): the shape changes slowly, and holding it for
+    /// the whole horizon would slow the heating (the product thins as it shrinks).
+    pub mechanics_interval_s: f64,
+}
 
 /// A backward-Euler step is refused (and retried shorter) where it leaves water below zero by more
 /// than this many water Newton tolerances: an accepted iterate may be off by about one.
@@ -445,8 +451,8 @@ pub struct TwinState {
     pub flips: usize,
     /// Multiplies the contact conductance H_c (Eq. 24): 1, or a forecast's perturbation.
     contact_conductance_factor: f64,
-    /// A look-ahead steps up to this (s) (see [`Twin::look_ahead`]).
-    look_ahead_max_step_s: Option<f64>,
+    /// A look-ahead's numerics (see [`Twin::look_ahead`]).
+    look_ahead: Option<LookAhead>,
     /// A look-ahead whose shape is imposed from outside ([`Twin::impose_displacement`]).
     look_ahead_holds_shape: bool,
     /// The unknowns: nodal temperatures (K) of every node, then, with the moisture model, the
@@ -582,7 +588,7 @@ impl Twin {
             removed_at_s: None,
             flips: 0,
             contact_conductance_factor: 1.0,
-            look_ahead_max_step_s: None,
+            look_ahead: None,
             look_ahead_holds_shape: false,
             previous_unknowns: unknowns.clone(),
             unknowns,

@@ -196,10 +196,10 @@ impl Twin {
         self.state.removed_at_s.is_some()
     }
 
-    /// Makes this twin (a fork) a cheap look-ahead: steps up to `max_step_s`, Newton converged
-    /// 100× more loosely, the shrinkage updated every 60 s at most (docs/model.md, "forecast").
-    pub fn look_ahead(&mut self, max_step_s: f64) {
-        self.state.look_ahead_max_step_s = Some(max_step_s);
+    /// Makes this twin (a fork) a cheap look-ahead with the given numerics (docs/model.md,
+    /// "forecast cadence and cost").
+    pub fn look_ahead(&mut self, numerics: LookAhead) {
+        self.state.look_ahead = Some(numerics);
     }
 
     /// Makes a look-ahead hold its shape until [`Twin::impose_displacement`] moves it: an

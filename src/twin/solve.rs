@@ -16,7 +16,7 @@ impl Twin {
     pub(super) fn advance(&mut self, dt_s: f64, inputs: &Inputs) -> Result<(), TwinError> {
         let model = self.model.clone();
         let time = &model.scene.time;
-        let max_step_s = self.state.look_ahead_max_step_s.unwrap_or(time.max_step_s);
+        let max_step_s = self.state.look_ahead.map_or(time.max_step_s, |l| l.max_step_s);
         let mut remaining = dt_s;
         while remaining > 1e-12 * dt_s {
             let s = &self.state;
@@ -37,18 +37,17 @@ impl Twin {
                         .mechanics
                         .as_ref()
                         .map_or(f64::INFINITY, |m| m.update_interval_s);
-                    let interval = if self.state.look_ahead_max_step_s.is_some() {
-                        interval.max(LOOK_AHEAD_MECHANICS_INTERVAL_S)
-                    } else {
-                        interval
-                    };
+                    let interval = self
+                        .state
+                        .look_ahead
+                        .map_or(interval, |l| interval.max(l.mechanics_interval_s));
                     let since = self.state.clock_s - self.state.mechanics_clock_s;
                     let held = self.state.look_ahead_holds_shape;
                     if !held && self.state.placed_at_s.is_some() && since >= interval * (1.0 - 1e-9) {
                         // A shrinkage update that fails keeps the last equilibrium shape: heat and
                         // water go on on it, and the next update starts from it. The live twin
                         // counts it and reports itself degraded until an update converges.
-                        let look_ahead = self.state.look_ahead_max_step_s.is_some();
+                        let look_ahead = self.state.look_ahead.is_some();
                         match self.update_mechanics() {
                             Ok(()) => self.state.shape_held = false,
                             Err(e) => {
@@ -128,11 +127,9 @@ impl Twin {
             .map_or(1.0, |m| time.newton_tolerance_k / m.tolerance_kg_m3);
 
         // A look-ahead needs times to a fraction of a step, not the last 0.1 mK.
-        let tolerance_k = if s.look_ahead_max_step_s.is_some() {
-            LOOK_AHEAD_TOLERANCE_FACTOR * time.newton_tolerance_k
-        } else {
-            time.newton_tolerance_k
-        };
+        let tolerance_k = s.look_ahead.map_or(time.newton_tolerance_k, |l| {
+            l.newton_tolerance_factor * time.newton_tolerance_k
+        });
         let mut temps = std::mem::take(&mut self.work.candidate);
         // A factorisation left by an earlier step with the same h and weights is tried first.
         let key = (h, weights.a0, weights.theta);
@@ -268,11 +265,12 @@ impl Twin {
                 *u += ratio * (*u - prev);
             }
         }
-        // A look-ahead's shape to 10 µm, and a hard solve given up sooner (it keeps its shape).
-        let settings = if s.look_ahead_max_step_s.is_some() {
+        // A look-ahead's shape to 10 µm. Its Newton iterations are not capped below the twin's: capped at
+        // 10 the burger-f5 look-aheads gave up on every update after 800 s and froze a shape 2 % too
+        // thick (the cold spot then never reached the target in the horizon; docs/model.md).
+        let settings = if s.look_ahead.is_some() {
             NewtonSettings {
                 tolerance_m: 10.0 * sp.settings.tolerance_m,
-                max_iterations: sp.settings.max_iterations.min(10),
                 ..sp.settings
             }
         } else {

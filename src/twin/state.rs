@@ -20,7 +20,7 @@ impl TwinState {
     pub(super) fn assign_from(&mut self, other: &TwinState) {
         assign_state_fields!(self, other;
             clock_s, placed_at_s, removed_at_s, flips, contact_conductance_factor,
-            look_ahead_max_step_s, look_ahead_holds_shape, unknowns, target_k, previous_unknowns,
+            look_ahead, look_ahead_holds_shape, unknowns, target_k, previous_unknowns,
             moment, previous_moment, flux, last_step_s, next_step_s, steps_since_restart, rates,
             last_increment, ledger, ledger_at_placement, product_enthalpy_at_placement_j, stats,
             displacement_m, previous_displacement_m, previous_mechanics_interval_s, solid_growth,

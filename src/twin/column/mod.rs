@@ -303,8 +303,8 @@ pub struct ColumnTwin {
     removed_at_s: Option<f64>,
     /// Multiplies the contact conductance H_c (Eq. 24): 1, or a forecast's perturbation.
     contact_factor: f64,
-    /// A look-ahead steps up to this (s), as `Twin::look_ahead`.
-    look_ahead_max_step_s: Option<f64>,
+    /// A look-ahead's numerics, as `Twin::look_ahead`.
+    look_ahead: Option<crate::twin::LookAhead>,
 }
 
 impl ColumnTwin {
@@ -366,7 +366,7 @@ impl ColumnTwin {
             mechanics_clock_s: f64::NEG_INFINITY,
             removed_at_s: None,
             contact_factor: 1.0,
-            look_ahead_max_step_s: None,
+            look_ahead: None,
             model,
         };
         twin.evaluate_current();

@@ -15,7 +15,7 @@ impl ColumnTwin {
             self.target_k = sp;
         }
         let time = self.model.scene.time.clone();
-        let max_step_s = self.look_ahead_max_step_s.unwrap_or(time.max_step_s);
+        let max_step_s = self.look_ahead.map_or(time.max_step_s, |l| l.max_step_s);
         let mut remaining = dt_s;
         while remaining > 1e-12 * dt_s {
             let h = next_piece(
@@ -31,11 +31,9 @@ impl ColumnTwin {
                     self.next_step_s = (h * time.step_growth).min(max_step_s);
                     // The shape follows every `update_interval_s`, as the 2D twin's solid.
                     let interval = self.model.solid.as_ref().map_or(f64::INFINITY, |s| s.update_interval_s);
-                    let interval = if self.look_ahead_max_step_s.is_some() {
-                        interval.max(crate::twin::LOOK_AHEAD_MECHANICS_INTERVAL_S)
-                    } else {
-                        interval
-                    };
+                    let interval = self
+                        .look_ahead
+                        .map_or(interval, |l| interval.max(l.mechanics_interval_s));
                     if self.placed_at_s.is_some() && self.clock_s - self.mechanics_clock_s >= interval * (1.0 - 1e-9) {
                         if let Err(e) = self.update_shape() {
                             // As the twin: the last shape is kept and the next update starts from it.

@@ -75,23 +75,16 @@ impl ColumnTwin {
     }
 }
 
-/// The look-ahead's Newton tolerance, as a multiple of the scene's (as `Twin`'s look-ahead).
-const LOOK_AHEAD_TOLERANCE_FACTOR: f64 = crate::twin::LOOK_AHEAD_TOLERANCE_FACTOR;
-
 impl ColumnTwin {
-    /// Makes this column a cheap look-ahead, as `Twin::look_ahead`: steps up to `max_step_s`,
-    /// Newton converged 100× more loosely, the shape re-solved every 60 s at most.
-    pub fn look_ahead(&mut self, max_step_s: f64) {
-        self.look_ahead_max_step_s = Some(max_step_s);
+    /// Makes this column a cheap look-ahead with the given numerics, as `Twin::look_ahead`.
+    pub fn look_ahead(&mut self, numerics: crate::twin::LookAhead) {
+        self.look_ahead = Some(numerics);
     }
 
     pub(super) fn newton_tolerance_k(&self) -> f64 {
         let tolerance = self.model.scene.time.newton_tolerance_k;
-        if self.look_ahead_max_step_s.is_some() {
-            LOOK_AHEAD_TOLERANCE_FACTOR * tolerance
-        } else {
-            tolerance
-        }
+        self.look_ahead
+            .map_or(tolerance, |l| l.newton_tolerance_factor * tolerance)
     }
 
     /// Scales the contact conductance H_c (Eq. 24) from now on, e.g. for a forecast's range.
