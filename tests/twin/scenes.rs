@@ -248,7 +248,8 @@ fn doneness_is_configured_per_scene_and_checked() {
     assert_eq!(scene.doneness.pathogen.z_c, 5.5);
     assert_eq!(scene.doneness.horizon_s, 1800.0, "the rest keeps its defaults");
     let bad = burger_text()
-        + "\n[doneness]\ncold_spot_skin_m = 0.015\nhorizon_s = 0.0\n[doneness.pathogen]\nd_ref_s = 120.0\n\
+        + "\n[doneness]\ncold_spot_skin_m = 0.015\nhorizon_s = 0.0\nforecast_newton_tolerance_factor = 0.5\n\
+           forecast_mechanics_interval_s = -1.0\n[doneness.pathogen]\nd_ref_s = 120.0\n\
            t_ref_c = 60.0\nz_c = -1.0\nthreshold_c = 54.0\n";
     let msg = refused(&bad);
     assert!(
@@ -256,6 +257,11 @@ fn doneness_is_configured_per_scene_and_checked() {
         "{msg}"
     );
     assert!(msg.contains("doneness.horizon_s"), "{msg}");
+    assert!(
+        msg.contains("doneness.forecast_newton_tolerance_factor") && msg.contains("no tighter than the twin"),
+        "{msg}"
+    );
+    assert!(msg.contains("doneness.forecast_mechanics_interval_s"), "{msg}");
     assert!(msg.contains("doneness.pathogen") && msg.contains("z_c"), "{msg}");
 }
 
