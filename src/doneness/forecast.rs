@@ -229,6 +229,7 @@ fn look_ahead<A: Ahead>(
             }
         }
         fork.line_c(&mut line);
+        let last_log = tr.least_log_reduction();
         tr.advance(now_s, &line);
         let core = fork.probes_c();
         let cold = cold_spot_c(&line);
@@ -240,8 +241,14 @@ fn look_ahead<A: Ahead>(
         if run.cold_spot.is_none() && cold >= target {
             run.cold_spot = Some(crossing(target, time, last_cold, now_s, cold));
         }
-        if run.safe.is_none() && run.cold_spot.is_some() && tr.least_log_reduction() >= config.lethality_target_log {
-            run.safe = Some(now_s);
+        let log = tr.least_log_reduction();
+        if let (None, Some(cold_at)) = (run.safe, run.cold_spot) {
+            if log >= config.lethality_target_log {
+                // Safe once both hold: the cold spot at the target and the lethality met, each
+                // found within the step, not at its end (a 10 s step is 1 % of a cook).
+                let lethal_at = crossing(config.lethality_target_log, time, last_log, now_s, log);
+                run.safe = Some(lethal_at.max(cold_at));
+            }
         }
         for (trend, v) in trends.iter_mut().zip([core[0], core[1], core[2], cold]) {
             trend.add(now_s, v);
