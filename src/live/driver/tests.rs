@@ -1,0 +1,100 @@
+//! The driver's unit tests: input keys, source clocks and the forecasts' lag.
+
+use super::*;
+
+#[test]
+fn input_keys_name_the_hob_and_topic() {
+    assert_eq!(
+        InputTopic::parse_key("", "hob/a1/pan/temperature"),
+        Some(("a1", InputTopic::PanTemperature))
+    );
+    assert_eq!(
+        InputTopic::parse_key("lab/", "lab/hob/7/event"),
+        Some(("7", InputTopic::Event))
+    );
+    assert_eq!(InputTopic::parse_key("lab/", "hob/7/event"), None);
+    assert_eq!(InputTopic::parse_key("", "hob/7/unknown"), None);
+}
+
+/// Goal: with [`LateForecasts::Later`] the step a forecast is due at does not wait for a
+/// forecast no thread has made: it steps on without it, counts it late, and a later step
+/// publishes it once made; with [`LateForecasts::Wait`] the due step makes it itself.
+#[test]
+fn a_step_waits_for_a_late_forecast_only_when_told_to() {
+    let scene = crate::scene::Scene::load(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/twin-config/burger-f2-heat-only.toml"
+    ))
+    .unwrap()
+    .refined_in(crate::scene::Refinement::Mesh, 0.5);
+    let lag_s = scene.doneness.forecast_lag_s;
+    assert!(lag_s >= 1.0, "the scene's lag spans a step: {lag_s} s");
+    let (pool, asked) = ForecastPool::without_threads();
+    let context = |late_forecasts| DriverContext {
+        scenes: Arc::new(BTreeMap::from([("burger-f2".to_string(), scene.clone())])),
+        default_scene: "burger-f2".into(),
+        input: InputChoice::Auto,
+        step_s: 1.0,
+        models: Default::default(),
+        forecast_interval_s: Some(600.0),
+        forecasts: Some(pool.clone()),
+        late_forecasts,
+    };
+    let pan = |t: f64| HobInput::Pan {
+        temperature_c: 137.0,
+        source_time_s: t,
+    };
+    let placed = HobInput::Event(crate::live::payload::Event {
+        event: crate::live::payload::EventKind::Placed,
+        scene: None,
+        source_time_s: 0.0,
+    });
+    let forecast_at = |driver: &mut HobDriver, ctx: &DriverContext, t: f64| {
+        let steps = driver.apply(vec![pan(t)], ctx);
+        let step = steps.last().expect("a sample a step on is a step");
+        step.doneness.expect("a placed product has doneness").forecast.is_some()
+    };
+
+    let later = context(LateForecasts::Later);
+    let mut driver = HobDriver::new("burger-f2");
+    driver.apply(vec![pan(0.0), placed.clone()], &later);
+    let first = (1..=(lag_s.ceil() as i32 + 3)).map(|k| forecast_at(&mut driver, &later, k as f64));
+    assert!(
+        !first.into_iter().any(|f| f),
+        "no one made the forecast, and no step waited for it"
+    );
+    assert_eq!(driver.late_forecasts, 1, "counted once, at the step it was due");
+    let pending = asked.try_recv().expect("the forecast went to the threads");
+    assert!(pending.make(), "no one had begun it");
+    let t = lag_s.ceil() + 4.0;
+    assert!(
+        forecast_at(&mut driver, &later, t),
+        "the next step publishes it once made"
+    );
+
+    let wait = context(LateForecasts::Wait);
+    let mut driver = HobDriver::new("burger-f2");
+    driver.apply(vec![pan(0.0), placed], &wait);
+    // Asked for at the first step after placement, due a lag later.
+    let due = lag_s.ceil() as usize + 1;
+    let published: Vec<bool> = (1..=due).map(|k| forecast_at(&mut driver, &wait, k as f64)).collect();
+    assert_eq!(
+        published.iter().position(|&f| f),
+        Some(due - 1),
+        "the due step made it itself: {published:?}"
+    );
+    assert_eq!(driver.late_forecasts, 0);
+}
+
+#[test]
+fn a_reset_event_restarts_the_source_clocks() {
+    let mut inbox = HobInbox::default();
+    let pan = |t: f64| format!(r#"{{"temperature_c": 140.0, "source_time_s": {t}}}"#);
+    inbox.file(InputTopic::PanTemperature, "k", pan(10.0).as_bytes());
+    inbox.file(InputTopic::PanTemperature, "k", pan(5.0).as_bytes());
+    assert_eq!(inbox.rejections.len(), 1, "time going back is refused");
+    inbox.file(InputTopic::Event, "k", br#"{"event": "reset", "source_time_s": 0.0}"#);
+    inbox.file(InputTopic::PanTemperature, "k", pan(5.0).as_bytes());
+    assert_eq!(inbox.rejections.len(), 1, "after a reset it is accepted");
+    assert_eq!(inbox.inputs.len(), 3);
+}
