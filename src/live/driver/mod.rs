@@ -290,9 +290,8 @@ pub struct HobDriver {
     /// Doneness of the product being cooked or resting, and the latest forecast.
     doneness: Option<DonenessTracker>,
     forecast: Option<Forecast>,
-    /// A forecast asked for and not yet published: the source time it was asked at (s), the
-    /// first at which it is published (s), and the forecast.
-    pending: Option<(f64, f64, Arc<PendingForecast>)>,
+    /// A forecast asked for and not yet published.
+    pending: Option<Asked>,
     /// Source time at which the next forecast is due (s).
     forecast_due_s: f64,
     /// The context's forecast interval (s), if it overrides the scene's.
@@ -300,12 +299,20 @@ pub struct HobDriver {
     /// The context's forecast threads.
     forecasts: Option<ForecastPool>,
     late_policy: LateForecasts,
-    /// The pending forecast was not made by the step it was due at.
-    pending_late: bool,
     /// Forecasts not made by the step they were due at (published by a later one).
     pub late_forecasts: u64,
     pub rejected: u64,
     pub last_rejection: Option<String>,
+}
+
+/// A forecast asked for at one step, to be published at a later one.
+struct Asked {
+    /// The source time it was asked at, and the first at which it is published (s).
+    at_s: f64,
+    published_from_s: f64,
+    forecast: Arc<PendingForecast>,
+    /// It was not made by the step it was due at.
+    late: bool,
 }
 
 /// A sample this much short of a full step still completes it (s): float noise of source times.
@@ -330,7 +337,6 @@ impl HobDriver {
             forecast_interval_s: None,
             forecasts: None,
             late_policy: LateForecasts::Wait,
-            pending_late: false,
             late_forecasts: 0,
             rejected: 0,
             last_rejection: None,
@@ -552,19 +558,23 @@ impl HobDriver {
                     Err(e) => tracing::warn!("doneness forecast failed: {e}"),
                 }
             };
-        if let Some((asked_at_s, from_s, pending)) = &self.pending {
-            if at_s >= from_s - STEP_TOLERANCE_S {
+        if let Some(asked) = &mut self.pending {
+            if at_s >= asked.published_from_s - STEP_TOLERANCE_S {
                 // Without forecast threads no one else would make it.
                 let wait = self.late_policy == LateForecasts::Wait || self.forecasts.is_none();
-                let made = if wait { Some(pending.take()) } else { pending.try_take() };
+                let made = if wait {
+                    Some(asked.forecast.take())
+                } else {
+                    asked.forecast.try_take()
+                };
                 match made {
                     Some(made) => {
-                        publish(made, *asked_at_s, &mut self.forecast_due_s, &mut self.forecast);
+                        publish(made, asked.at_s, &mut self.forecast_due_s, &mut self.forecast);
                         self.pending = None;
                     }
                     // Counted once, at the step it missed.
-                    None if !self.pending_late => {
-                        self.pending_late = true;
+                    None if !asked.late => {
+                        asked.late = true;
                         self.late_forecasts += 1;
                     }
                     None => {}
@@ -578,8 +588,12 @@ impl HobDriver {
                 if let Some(pool) = &self.forecasts {
                     pool.submit(pending.clone());
                 }
-                self.pending = Some((at_s, at_s + config.forecast_lag_s, pending));
-                self.pending_late = false;
+                self.pending = Some(Asked {
+                    at_s,
+                    published_from_s: at_s + config.forecast_lag_s,
+                    forecast: pending,
+                    late: false,
+                });
             } else {
                 publish(pending.take(), at_s, &mut self.forecast_due_s, &mut self.forecast);
             }
