@@ -53,8 +53,11 @@ pub struct MeshSpec {
     pub product_axial: usize,
     /// Ratio largest/smallest product element along z; the smallest touches the pan.
     pub product_axial_grading: f64,
-    /// Ratio largest/smallest product element along r; the smallest touches the side r = R.
+    /// Ratio of the largest product element along r to the one at the side r = R.
     pub product_radial_grading: f64,
+    /// Ratio of the largest product element along r to the one on the axis r = 0: 1 grades the
+    /// elements toward the side only ([`radial_breaks`]).
+    pub product_radial_axis_grading: f64,
     /// Pan elements along r outside the product footprint.
     pub pan_outer_radial: usize,
     /// Pan elements through the thickness.
@@ -207,6 +210,49 @@ pub fn graded_breaks(a: f64, b: f64, n: usize, ratio: f64, fine_at_start: bool) 
     breaks
 }
 
+/// Breaks of `n` elements on [0, R] along r, fine at both ends: the sizes grow geometrically from
+/// the axis to the largest element (`axis_ratio` times the axis element) and shrink from it to the
+/// side (`side_ratio` times larger than the side element). The growth steps are split between the
+/// two ends in proportion to the logarithms of the ratios, so both grow at about the same rate.
+/// With `axis_ratio` 1 these are exactly [`graded_breaks`] fine at the side.
+pub fn radial_breaks(radius: f64, n: usize, axis_ratio: f64, side_ratio: f64) -> Vec<f64> {
+    assert!(n >= 1 && axis_ratio >= 1.0 && side_ratio >= 1.0);
+    if axis_ratio == 1.0 || n < 3 {
+        return graded_breaks(0.0, radius, n, side_ratio, false);
+    }
+    // n − 1 growth steps: k_axis of them on the axis side, the rest on the side's.
+    let (la, ls) = (axis_ratio.ln(), side_ratio.ln());
+    let steps = n - 1;
+    let k_axis = ((steps as f64 * la / (la + ls)).round() as usize).clamp(1, steps - usize::from(side_ratio > 1.0));
+    let k_side = steps - k_axis;
+    let q_axis = axis_ratio.powf(1.0 / k_axis as f64);
+    let q_side = if k_side > 0 {
+        side_ratio.powf(1.0 / k_side as f64)
+    } else {
+        1.0
+    };
+    let largest = axis_ratio;
+    let sizes: Vec<f64> = (0..n)
+        .map(|i| {
+            if i <= k_axis {
+                q_axis.powi(i as i32)
+            } else {
+                largest / q_side.powi((i - k_axis) as i32)
+            }
+        })
+        .collect();
+    let total: f64 = sizes.iter().sum();
+    let mut breaks = Vec::with_capacity(n + 1);
+    let mut r = 0.0;
+    breaks.push(0.0);
+    for s in &sizes[..n - 1] {
+        r += radius * s / total;
+        breaks.push(r);
+    }
+    breaks.push(radius);
+    breaks
+}
+
 struct Block {
     first_node: usize,
     nodes_per_row: usize,
@@ -286,7 +332,12 @@ impl Mesh {
         let product_r = if spec.column {
             vec![0.0, column_width_m(height).min(radius)]
         } else {
-            graded_breaks(0.0, radius, spec.product_radial, spec.product_radial_grading, false)
+            radial_breaks(
+                radius,
+                spec.product_radial,
+                spec.product_radial_axis_grading,
+                spec.product_radial_grading,
+            )
         };
         let product_columns = product_r.len() - 1;
         let product_z = graded_breaks(0.0, height, spec.product_axial, spec.product_axial_grading, true);
@@ -391,6 +442,7 @@ mod tests {
             product_axial: 5,
             product_axial_grading: 4.0,
             product_radial_grading: 2.0,
+            product_radial_axis_grading: 1.0,
             pan_outer_radial: 3,
             pan_axial: 2,
             column: false,
@@ -417,6 +469,35 @@ mod tests {
         let sizes: Vec<f64> = b.windows(2).map(|w| w[1] - w[0]).collect();
         assert!((sizes[5] / sizes[0] - 8.0).abs() < 1e-9);
         assert!(sizes.windows(2).all(|s| s[1] > s[0]));
+    }
+
+    #[test]
+    fn radial_breaks_are_fine_at_both_ends_with_the_requested_ratios() {
+        let b = radial_breaks(0.05, 5, 4.0, 2.0);
+        assert_eq!((b.len(), b[0], b[5]), (6, 0.0, 0.05));
+        let sizes: Vec<f64> = b.windows(2).map(|w| w[1] - w[0]).collect();
+        let largest = sizes.iter().copied().fold(0.0, f64::max);
+        assert!((largest / sizes[0] - 4.0).abs() < 1e-9, "axis ratio: {sizes:?}");
+        assert!((largest / sizes[4] - 2.0).abs() < 1e-9, "side ratio: {sizes:?}");
+        let peak = sizes.iter().position(|&s| s == largest).unwrap();
+        assert!(
+            sizes[..=peak].windows(2).all(|s| s[1] > s[0]),
+            "growing from the axis: {sizes:?}"
+        );
+        assert!(
+            sizes[peak..].windows(2).all(|s| s[1] < s[0]),
+            "shrinking to the side: {sizes:?}"
+        );
+    }
+
+    #[test]
+    fn radial_breaks_without_axis_grading_are_the_side_graded_breaks() {
+        for n in 1..8 {
+            assert_eq!(
+                radial_breaks(0.05, n, 1.0, 6.0),
+                graded_breaks(0.0, 0.05, n, 6.0, false)
+            );
+        }
     }
 
     #[test]

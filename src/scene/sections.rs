@@ -488,6 +488,8 @@ pub struct MeshConfig {
     pub product_axial: usize,
     pub product_axial_grading: f64,
     pub product_radial_grading: f64,
+    /// See [`MeshSpec::product_radial_axis_grading`]; 1 (the default): graded toward the side only.
+    pub product_radial_axis_grading: f64,
     pub pan_outer_radial: usize,
     pub pan_axial: usize,
     /// Solve a column on the axis instead of the disc: the 1D through-thickness tier (see
@@ -502,6 +504,7 @@ impl Default for MeshConfig {
             product_axial: 8,
             product_axial_grading: 6.0,
             product_radial_grading: 3.0,
+            product_radial_axis_grading: 1.0,
             pan_outer_radial: 4,
             pan_axial: 1,
             column: false,
@@ -516,6 +519,7 @@ impl MeshConfig {
             product_axial: self.product_axial,
             product_axial_grading: self.product_axial_grading,
             product_radial_grading: self.product_radial_grading,
+            product_radial_axis_grading: self.product_radial_axis_grading,
             pan_outer_radial: self.pan_outer_radial,
             pan_axial: self.pan_axial,
             column: self.column,

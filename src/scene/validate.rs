@@ -270,6 +270,12 @@ impl Scene {
         }
         c.range("mesh.product_axial_grading", m.product_axial_grading, 1.0, 1000.0);
         c.range("mesh.product_radial_grading", m.product_radial_grading, 1.0, 1000.0);
+        c.range(
+            "mesh.product_radial_axis_grading",
+            m.product_radial_axis_grading,
+            1.0,
+            1000.0,
+        );
 
         let t = &self.time;
         c.positive("time.max_step_s", t.max_step_s);

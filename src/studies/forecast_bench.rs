@@ -288,15 +288,15 @@ fn timed(repeats: usize, mut make: impl FnMut() -> Result<doneness::Forecast, Tw
 /// twin's axis) on every state of [`state_set`], `repeats` times each, the shipped scenes loaded
 /// from `scenes_dir` by name. The Markdown table, a row per state, and the summary.
 ///
-/// `radial` (elements along r, grading) replaces the scenes' radial mesh: the reference on a finer
+/// `radial` (elements along r, grading toward the side, grading toward the axis) replaces the scenes' radial mesh: the reference on a finer
 /// mesh than the shipped one (docs/performance.md, "The state set").
 pub fn run_set(
     scenes_dir: &std::path::Path,
     repeats: usize,
-    radial: Option<(usize, f64)>,
+    radial: Option<(usize, f64, f64)>,
     log: &mut dyn FnMut(&str),
 ) -> Result<String, TwinError> {
-    if radial.is_some_and(|(n, g)| n == 0 || !(g.is_finite() && g >= 1.0)) {
+    if radial.is_some_and(|(n, side, axis)| n == 0 || [side, axis].iter().any(|g| !(g.is_finite() && *g >= 1.0))) {
         return Err(TwinError::InvalidInput(
             "the radial mesh needs at least one element and a grading ≥ 1".into(),
         ));
@@ -348,9 +348,10 @@ pub fn run_set(
         if !loaded.contains_key(&state.scene) {
             let path = scenes_dir.join(format!("{}.toml", state.scene));
             let mut scene = Scene::load(&path)?;
-            if let Some((elements, grading)) = radial {
+            if let Some((elements, side_grading, axis_grading)) = radial {
                 scene.mesh.product_radial = elements;
-                scene.mesh.product_radial_grading = grading;
+                scene.mesh.product_radial_grading = side_grading;
+                scene.mesh.product_radial_axis_grading = axis_grading;
             }
             loaded.insert(state.scene.clone(), (scene, Default::default()));
         }

@@ -41,6 +41,7 @@ fn manufactured_l2_error(n: usize) -> f64 {
         product_axial: n,
         product_axial_grading: 1.0,
         product_radial_grading: 1.0,
+        product_radial_axis_grading: 1.0,
         pan_outer_radial: 1,
         pan_axial: 1,
         column: false,

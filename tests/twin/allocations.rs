@@ -98,6 +98,7 @@ fn a_mechanics_update_allocates_nothing() {
             product_axial: 12,
             product_axial_grading: 12.0,
             product_radial_grading: 6.0,
+            product_radial_axis_grading: 1.0,
             pan_outer_radial: 1,
             pan_axial: 1,
             column: false,

@@ -7,7 +7,7 @@ use std::path::Path;
 use hobtwin::scene::Scene;
 use hobtwin::twin::{Inputs, Twin, TwinError};
 
-const SHIPPED: [&str; 35] = [
+const SHIPPED: [&str; 37] = [
     "burger-f2-heat-only.toml",
     "burger-f2.toml",
     "burger-f5.toml",
@@ -43,6 +43,8 @@ const SHIPPED: [&str; 35] = [
     "mechanisms/gel-f5-swelling.toml",
     "mechanisms/gel-f2-diffusion-choi-okos.toml",
     "mechanisms/gel-f5-diffusion-choi-okos.toml",
+    "mechanisms/gel-f2-cushion.toml",
+    "mechanisms/gel-f5-cushion.toml",
 ];
 
 #[test]
@@ -292,8 +294,27 @@ fn an_extending_scene_changes_only_what_it_gives() {
     assert_eq!(variant.air.temperature_c, base.air.temperature_c);
     assert_eq!(variant.probes.near_contact_height_m, base.probes.near_contact_height_m);
     assert_eq!(
-        (&variant.pan, &variant.hob, &variant.mesh, &variant.doneness),
-        (&base.pan, &base.hob, &base.mesh, &base.doneness)
+        (&variant.pan, &variant.hob, &variant.doneness),
+        (&base.pan, &base.hob, &base.doneness)
+    );
+    // The mesh along r is the variant's (the one it was calibrated on), the rest of the table the base's.
+    let (bm, vm) = (&base.mesh, &variant.mesh);
+    assert_eq!(
+        (
+            vm.product_radial,
+            vm.product_radial_grading,
+            vm.product_radial_axis_grading
+        ),
+        (4, 6.0, 1.0)
+    );
+    assert_ne!((bm.product_radial, bm.product_radial_axis_grading), (4, 1.0));
+    assert_eq!(
+        (vm.product_axial, vm.product_axial_grading),
+        (bm.product_axial, bm.product_axial_grading)
+    );
+    assert_eq!(
+        (vm.pan_outer_radial, vm.pan_axial, vm.column),
+        (bm.pan_outer_radial, bm.pan_axial, bm.column)
     );
 }
 

@@ -223,9 +223,13 @@ pub struct ForecastArgs {
     /// a finer radial mesh).
     #[arg(long)]
     radial_elements: Option<usize>,
-    /// With `--radial-elements`: the ratio of the largest to the smallest element along r.
+    /// With `--radial-elements`: the ratio of the largest element along r to the one at the side.
     #[arg(long, default_value_t = 1.0)]
     radial_grading: f64,
+    /// With `--radial-elements`: the ratio of the largest element along r to the one on the axis
+    /// (1: graded toward the side only).
+    #[arg(long, default_value_t = 1.0)]
+    radial_axis_grading: f64,
 }
 
 pub fn bench(args: BenchArgs) -> Result<()> {
@@ -258,7 +262,7 @@ pub fn bench(args: BenchArgs) -> Result<()> {
             finish(&table, a.markdown)
         }
         Some(Study::Forecast(a)) if a.states => {
-            let radial = a.radial_elements.map(|n| (n, a.radial_grading));
+            let radial = a.radial_elements.map(|n| (n, a.radial_grading, a.radial_axis_grading));
             let table = forecast_bench::run_set(&a.scenes_dir, a.repeats, radial, &mut |line| eprintln!("{line}"))?;
             finish(&table, a.markdown)
         }
