@@ -3,7 +3,7 @@
 use serde::Serialize;
 
 use super::ahead::{cold_spot_c, Ahead, ColumnAhead, Lethality, TwinAhead};
-use super::{DonenessConfig, DonenessTracker, REST_CHECK_INTERVAL_S};
+use super::{DonenessConfig, DonenessTracker, ForecastEngine, REST_CHECK_INTERVAL_S};
 use crate::twin::column::{ColumnModel, ColumnTwin};
 use crate::twin::{Inputs, LookAhead, Twin, TwinError};
 
@@ -60,6 +60,24 @@ pub struct Forecast {
     pub remove_at_s: Option<f64>,
     /// Newton iterations the look-aheads took: the forecast's work.
     pub newton_iterations: usize,
+    /// The engine whose look-ahead this is.
+    pub engine: ForecastEngine,
+    /// With the column engine: the latest comparison of the column's forecast with the fork's
+    /// (made with this forecast or before it), how far the column trusts itself.
+    pub check: Option<EngineCheck>,
+}
+
+/// The column's forecast compared with the fork's of the same state.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct EngineCheck {
+    /// When the compared forecasts were made (s since placement).
+    pub made_at_s: f64,
+    /// The largest difference of an arrival both reach, column − fork (s, signed; 0 if none).
+    pub difference_s: f64,
+    /// That difference over the fork's time (–).
+    pub difference_fraction: f64,
+    /// Whether every arrival agrees (`doneness::engine`).
+    pub agrees: bool,
 }
 
 /// The first time `value` crosses `target` upward between two samples, linearly interpolated.
@@ -324,7 +342,11 @@ pub fn column_forecast(
     column: &ColumnModel,
 ) -> Result<Forecast, TwinError> {
     let start = ColumnAhead::new(ColumnTwin::from_axis(column.clone(), twin)?, tracker);
-    forecast_ahead(&start, &tracker.lethality(), tracker.config(), inputs)
+    let made = forecast_ahead(&start, &tracker.lethality(), tracker.config(), inputs)?;
+    Ok(Forecast {
+        engine: ForecastEngine::Column,
+        ..made
+    })
 }
 
 /// [`forecast`] on what `twin` runs ahead.
@@ -437,5 +459,7 @@ pub(super) fn forecast_ahead<A: Ahead>(
         newton_iterations: nominal.newton_iterations
             + members.iter().map(|m| m.newton_iterations).sum::<usize>()
             + rest_work.get(),
+        engine: ForecastEngine::Fork,
+        check: None,
     })
 }

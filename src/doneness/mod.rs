@@ -10,16 +10,18 @@
 //! reported apart (`surface_min_c`): docs/model.md, "cold spot".
 
 mod ahead;
+mod engine;
 mod forecast;
 mod pending;
 
-pub use forecast::{column_forecast, describe_arrival, forecast, Arrival, Forecast, RestOutlook};
-pub use pending::PendingForecast;
+pub use engine::{checked_column_forecast, ColumnPlan};
+pub use forecast::{column_forecast, describe_arrival, forecast, Arrival, EngineCheck, Forecast, RestOutlook};
+pub use pending::{ForecastBy, PendingForecast};
 
 use serde::{Deserialize, Serialize};
 
 use crate::physics::lethality::{LethalityLedger, ThermalDeath};
-pub use crate::scene::{DonenessConfig, GROUND_BEEF_TARGET_C};
+pub use crate::scene::{DonenessConfig, ForecastEngine, GROUND_BEEF_TARGET_C};
 use crate::twin::{CentreLine, Twin};
 
 /// Points of the centre line the cold spot is looked for on.
@@ -102,8 +104,9 @@ pub struct DonenessTracker {
     config: DonenessConfig,
     line: CentreLine,
     initial_c: f64,
-    ledgers: Vec<LethalityLedger>,
-    last_time_s: Option<f64>,
+    lethality: ahead::Lethality,
+    /// The centre line's temperatures at the last update (°C), kept to reuse its allocation.
+    line_c: Vec<f64>,
     last_contact_c: Option<f64>,
     browning_s: [f64; 2],
     target_reached_at_s: Option<f64>,
@@ -118,8 +121,12 @@ impl DonenessTracker {
             config: config.clone(),
             line: twin.centre_line(config.cold_spot_skin_m, CENTRE_LINE_POINTS),
             initial_c: twin.model().scene.product.initial_temperature_c,
-            ledgers: vec![LethalityLedger::default(); CENTRE_LINE_POINTS],
-            last_time_s: None,
+            lethality: ahead::Lethality {
+                pathogen: config.pathogen,
+                ledgers: vec![LethalityLedger::default(); CENTRE_LINE_POINTS],
+                last_time_s: None,
+            },
+            line_c: Vec::with_capacity(CENTRE_LINE_POINTS),
             last_contact_c: None,
             browning_s: [0.0; 2],
             target_reached_at_s: None,
@@ -145,28 +152,32 @@ impl DonenessTracker {
         if !outputs.placed {
             return None;
         }
-        let dt = self.last_time_s.map_or(0.0, |t| (outputs.time_s - t).max(0.0));
-        self.last_time_s = Some(outputs.time_s);
-        let pathogen = self.config.pathogen;
+        let dt = self
+            .lethality
+            .last_time_s
+            .map_or(0.0, |t| (outputs.time_s - t).max(0.0));
         let mut cold = (f64::INFINITY, [0.0, 0.0]);
-        for (ledger, (t_c, position)) in self.ledgers.iter_mut().zip(twin.centre_line_temperatures(&self.line)) {
-            ledger.advance(&pathogen, t_c, dt);
+        self.line_c.clear();
+        for (t_c, position) in twin.centre_line_temperatures(&self.line) {
+            self.line_c.push(t_c);
             if t_c < cold.0 {
                 cold = (t_c, position);
             }
         }
+        self.lethality.advance(outputs.time_s, &self.line_c);
         // Browning: the face on the pan. Flips happen between updates, so the segment since the
         // last update was cooked on the side now down, which the flip count names.
         let contact_c = twin.contact_face_c();
         if let (Some(c0), false) = (self.last_contact_c, twin.resting()) {
             let browning = ThermalDeath {
                 threshold_c: self.config.browning_c,
-                ..pathogen
+                ..self.config.pathogen
             };
             self.browning_s[twin.state().flips % 2] += browning.seconds_above_threshold(c0, contact_c, dt);
         }
         self.last_contact_c = Some(contact_c);
         let least = self
+            .lethality
             .ledgers
             .iter()
             .min_by(|a, b| a.log_reduction.total_cmp(&b.log_reduction))
@@ -223,11 +234,7 @@ impl DonenessTracker {
 
     /// The lethality integrated so far, for a look-ahead to go on with.
     fn lethality(&self) -> ahead::Lethality {
-        ahead::Lethality {
-            pathogen: self.config.pathogen,
-            ledgers: self.ledgers.clone(),
-            last_time_s: self.last_time_s,
-        }
+        self.lethality.clone()
     }
 }
 

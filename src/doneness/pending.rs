@@ -1,8 +1,20 @@
 //! A forecast asked for at one step and published at a later one (docs/model.md, "the forecasts'
 //! place").
 
-use super::{forecast, DonenessTracker, Forecast};
+use std::sync::Arc;
+
+use super::{checked_column_forecast, forecast, ColumnPlan, DonenessTracker, Forecast};
+use crate::twin::column::ColumnModel;
 use crate::twin::{Inputs, Twin};
+
+/// The engine an asked forecast is made by.
+#[derive(Debug, Clone)]
+pub enum ForecastBy {
+    /// The fork of the 2D twin.
+    Fork,
+    /// The checked column engine (`doneness::checked_column_forecast`) on this column model.
+    Column(Arc<ColumnModel>, ColumnPlan),
+}
 
 /// A forecast asked for at one state of a twin, made once by whoever comes to it first: a
 /// background thread (the live service's forecast threads), or the step that is to
@@ -13,16 +25,21 @@ pub struct PendingForecast {
 }
 
 enum Progress {
-    Asked(Box<(Twin, DonenessTracker, Inputs)>),
+    Asked(Box<(Twin, DonenessTracker, Inputs, ForecastBy)>),
     Making,
     Made(Box<Result<Forecast, String>>),
 }
 
 impl PendingForecast {
-    /// A forecast of `twin` as it is now (a fork of it is kept), with `inputs` held.
-    pub fn ask(twin: &Twin, tracker: &DonenessTracker, inputs: &Inputs) -> std::sync::Arc<PendingForecast> {
-        std::sync::Arc::new(PendingForecast {
-            progress: std::sync::Mutex::new(Progress::Asked(Box::new((twin.fork(), tracker.clone(), *inputs)))),
+    /// A forecast of `twin` as it is now (a fork of it is kept), with `inputs` held, by the fork.
+    pub fn ask(twin: &Twin, tracker: &DonenessTracker, inputs: &Inputs) -> Arc<PendingForecast> {
+        PendingForecast::ask_by(twin, tracker, inputs, ForecastBy::Fork)
+    }
+
+    /// [`PendingForecast::ask`] made by the engine `by`.
+    pub fn ask_by(twin: &Twin, tracker: &DonenessTracker, inputs: &Inputs, by: ForecastBy) -> Arc<PendingForecast> {
+        Arc::new(PendingForecast {
+            progress: std::sync::Mutex::new(Progress::Asked(Box::new((twin.fork(), tracker.clone(), *inputs, by)))),
             made: std::sync::Condvar::new(),
         })
     }
@@ -44,10 +61,14 @@ impl PendingForecast {
                 }
             }
         };
-        let (twin, tracker, inputs) = *asked;
+        let (twin, tracker, inputs, by) = *asked;
+        let make = || match &by {
+            ForecastBy::Fork => forecast(&twin, &tracker, &inputs),
+            ForecastBy::Column(column, plan) => checked_column_forecast(&twin, &tracker, &inputs, column, *plan),
+        };
         // A panic in a look-ahead is reported as this forecast's failure, not left for the
         // waiter to find out by timing out.
-        let made = match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| forecast(&twin, &tracker, &inputs))) {
+        let made = match std::panic::catch_unwind(std::panic::AssertUnwindSafe(make)) {
             Ok(made) => made.map_err(|e| e.to_string()),
             Err(_) => Err("the forecast's look-ahead panicked".to_string()),
         };

@@ -138,6 +138,15 @@ pub struct Doneness {
     /// When the forecast was made (s since placement); `null` before the first.
     pub forecast_made_at_s: Option<f64>,
     pub forecast_horizon_s: Option<f64>,
+    /// The engine whose look-ahead the forecast is: `fork` (the 2D twin's) or `column` (the 1D
+    /// column's, `doneness.forecast_engine = "column"`).
+    pub forecast_engine: Option<crate::doneness::ForecastEngine>,
+    /// With the column engine, its last comparison with the fork: when (s since placement), the
+    /// largest difference of an arrival, column − fork (s), and whether every arrival agreed
+    /// within 1 % or 5 s (when not, the fork's forecast is the one published).
+    pub forecast_check_made_at_s: Option<f64>,
+    pub forecast_check_difference_s: Option<f64>,
+    pub forecast_check_agrees: Option<bool>,
     /// The cold spot on the pan at the present plan: nominal, earliest and latest of the range.
     pub cold_spot_target_at_s: Option<f64>,
     pub cold_spot_target_earliest_s: Option<f64>,
@@ -204,6 +213,10 @@ impl Doneness {
             safe_at_s: n.safe_at_s,
             forecast_made_at_s: f.map(|f| f.made_at_s),
             forecast_horizon_s: f.map(|f| f.horizon_s),
+            forecast_engine: f.map(|f| f.engine),
+            forecast_check_made_at_s: f.and_then(|f| f.check).map(|c| c.made_at_s),
+            forecast_check_difference_s: f.and_then(|f| f.check).map(|c| c.difference_s),
+            forecast_check_agrees: f.and_then(|f| f.check).map(|c| c.agrees),
             cold_spot_target_at_s: f.and_then(|f| f.cold_spot.at_s),
             cold_spot_target_earliest_s: f.and_then(|f| f.cold_spot.earliest_s),
             cold_spot_target_latest_s: f.and_then(|f| f.cold_spot.latest_s),

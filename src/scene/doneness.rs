@@ -8,6 +8,20 @@ use crate::physics::lethality::ThermalDeath;
 /// USDA FSIS safe minimum internal temperature for ground beef (°C): 160 °F.
 pub const GROUND_BEEF_TARGET_C: f64 = 71.1;
 
+/// Which engine makes the doneness forecasts (issue #22; docs/model.md, "a cheaper forecast
+/// engine").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ForecastEngine {
+    /// A fork of the 2D twin run ahead: the reference.
+    #[default]
+    Fork,
+    /// The 1D column started from the twin's axis, checked against the fork every
+    /// `forecast_check_every` forecasts: while the last check disagreed by more than 1 % (or 5 s)
+    /// on any arrival, the fork's forecast is published instead.
+    Column,
+}
+
 /// What doneness means for a scene's product (`[doneness]`; every field has a default).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -41,6 +55,11 @@ pub struct DonenessConfig {
     /// at the lowest priority, so that it delays no step, and a live and an offline run still
     /// publish it at the same step. 0: made and published within the step.
     pub forecast_lag_s: f64,
+    /// The forecast engine: the fork (default) or the checked column.
+    pub forecast_engine: ForecastEngine,
+    /// With the column engine: every this many forecasts the fork is made too and the two
+    /// compared (–); the first forecast of a cook and every one after a disagreement is checked.
+    pub forecast_check_every: usize,
     /// Relative uncertainty of the contact conductance H_c for the forecast's range (–):
     /// calibrated 189 W/m²K against the Table 1 value 200 (docs/validation.md).
     pub contact_conductance_uncertainty: f64,
@@ -64,6 +83,8 @@ impl Default for DonenessConfig {
             forecast_newton_tolerance_factor: 100.0,
             forecast_mechanics_interval_s: 20.0,
             forecast_lag_s: 2.0,
+            forecast_engine: ForecastEngine::Fork,
+            forecast_check_every: 6,
             contact_conductance_uncertainty: 0.1,
             rest_s: 300.0,
             browning_c: 140.0,
@@ -116,6 +137,12 @@ impl DonenessConfig {
         }
         if self.forecast_newton_per_interval == 0 {
             out.push(("forecast_newton_per_interval".into(), "must be at least 1".into()));
+        }
+        if self.forecast_check_every == 0 {
+            out.push((
+                "forecast_check_every".into(),
+                "must be at least 1: the column's forecasts are checked against the fork's every this many".into(),
+            ));
         }
         if self.contact_conductance_uncertainty >= 1.0 {
             out.push((

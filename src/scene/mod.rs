@@ -20,7 +20,7 @@ use serde::{Deserialize, Serialize};
 use crate::physics::material::ZERO_CELSIUS_K;
 
 pub use budget::{ErrorBudget, OUTPUTS};
-pub use doneness::{DonenessConfig, GROUND_BEEF_TARGET_C};
+pub use doneness::{DonenessConfig, ForecastEngine, GROUND_BEEF_TARGET_C};
 pub use sections::*;
 pub use validate::MAX_ELEMENTS_PER_DIRECTION;
 

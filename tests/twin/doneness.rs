@@ -468,3 +468,52 @@ fn the_doneness_state_follows_the_cook() {
         "single-sided at F2 it is not safe in 400 s"
     );
 }
+
+/// Goal: the column engine reports how far it trusts itself and hands over to the fork where it
+/// cannot: checked at burger-f5 120 s, where the column's cold spot runs minutes late (docs/
+/// performance.md, the state set), it publishes the fork's forecast with the disagreement; at
+/// gel-f2 120 s, where the two agree, the column's; unchecked and trusted, the column's alone, at a
+/// fraction of the checked one's work.
+#[test]
+fn the_column_engine_reports_its_check_and_hands_over_to_the_fork_where_it_disagrees() {
+    use hobtwin::doneness::{checked_column_forecast, ColumnPlan, ForecastEngine};
+    use hobtwin::twin::column::ColumnModel;
+    for (name, pan_c, expect_agree) in [("burger-f5.toml", 200.0, false), ("gel-f2.toml", 137.0, true)] {
+        let scene = common::shipped(name).with_measured_pan(pan_c);
+        let mut twin = Twin::new(scene.clone()).unwrap();
+        twin.place_product().unwrap();
+        let mut tracker = DonenessTracker::new(&scene.doneness, &twin);
+        for _ in 0..120 {
+            twin.step(1.0, &pan(pan_c)).unwrap();
+            tracker.update(&twin);
+        }
+        let column = ColumnModel::axis_of(&twin.model().scene).unwrap();
+        let checked = |check, trusted| {
+            checked_column_forecast(&twin, &tracker, &pan(pan_c), &column, ColumnPlan { check, trusted }).unwrap()
+        };
+        let by_fork = forecast(&twin, &tracker, &pan(pan_c)).unwrap();
+        let made = checked(true, false);
+        let check = made.check.expect("a checked forecast carries its check");
+        println!("{name}: {check:?}, published by {:?}", made.engine);
+        assert_eq!(check.agrees, expect_agree, "{name}: {check:?}");
+        if expect_agree {
+            assert_eq!(made.engine, ForecastEngine::Column, "{name}");
+            assert!(check.difference_s.abs() <= 5.0f64.max(0.01 * by_fork.cold_spot.at_s.unwrap()));
+        } else {
+            assert_eq!(made.engine, ForecastEngine::Fork, "{name}");
+            assert_eq!(
+                (made.core, made.cold_spot, made.safe),
+                (by_fork.core, by_fork.cold_spot, by_fork.safe)
+            );
+            assert!(check.difference_fraction.abs() > 0.01, "{name}: {check:?}");
+        }
+        let alone = checked(false, true);
+        assert_eq!((alone.engine, alone.check), (ForecastEngine::Column, None), "{name}");
+        assert!(
+            alone.newton_iterations < made.newton_iterations,
+            "{name}: the column alone {} against checked {}",
+            alone.newton_iterations,
+            made.newton_iterations
+        );
+    }
+}

@@ -14,12 +14,17 @@ use std::collections::{BTreeMap, HashMap};
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
-use crate::doneness::{DonenessReport, DonenessState, DonenessTracker, Forecast, PendingForecast};
+use crate::doneness::{
+    DonenessReport, DonenessState, DonenessTracker, Forecast, ForecastBy, ForecastEngine, PendingForecast,
+};
 use crate::live::forecast_pool::ForecastPool;
 use crate::live::payload::{Event, EventKind, PanTemperature, Power, Setpoint, SourceClock};
 use crate::physics::material::ZERO_CELSIUS_K;
 use crate::scene::Scene;
 use crate::twin::{Inputs, Model, Outputs, Twin};
+
+mod column_engine;
+use column_engine::ColumnEngine;
 
 /// A sample more than this after the twin's time is refused (s): a hob's clock does not jump,
 /// and catching up an hour would stall every twin of the service. A `reset` event restarts.
@@ -301,6 +306,8 @@ pub struct HobDriver {
     late_policy: LateForecasts,
     /// Forecasts not made by the step they were due at (published by a later one).
     pub late_forecasts: u64,
+    /// The column engine of this cook, where the scene asks for it.
+    column: ColumnEngine,
     pub rejected: u64,
     pub last_rejection: Option<String>,
 }
@@ -338,6 +345,7 @@ impl HobDriver {
             forecasts: None,
             late_policy: LateForecasts::Wait,
             late_forecasts: 0,
+            column: ColumnEngine::Unbuilt,
             rejected: 0,
             last_rejection: None,
         }
@@ -377,25 +385,30 @@ impl HobDriver {
         steps
     }
 
-    /// [`HobDriver::apply`] until `deadline` (checked after each input): the inputs not reached
-    /// are returned in order, to be applied next time. A hob whose clock races ahead of the wall
-    /// (a flood of samples spanning hours) then lags, and says so, instead of stalling the twins
-    /// beside it.
+    /// [`HobDriver::apply`] until `deadline`: after each input, the next is applied only if an
+    /// input as costly as the costliest so far would still end before it (the first always is).
+    /// The inputs not reached are returned in order, to be applied next time, with the costliest
+    /// input's wall time (s). A hob whose clock races ahead of the wall (a flood of samples
+    /// spanning hours) then lags, and says so, instead of stalling the twins beside it.
     pub fn apply_until(
         &mut self,
         inputs: Vec<HobInput>,
         ctx: &DriverContext,
         deadline: std::time::Instant,
-    ) -> (Vec<DriverStep>, Vec<HobInput>) {
+    ) -> (Vec<DriverStep>, Vec<HobInput>, f64) {
         let mut steps = Vec::new();
+        let mut costliest = std::time::Duration::ZERO;
         let mut inputs = inputs.into_iter();
         for input in inputs.by_ref() {
+            let began = std::time::Instant::now();
             self.apply_one(input, ctx, &mut steps);
-            if std::time::Instant::now() >= deadline {
+            let now = std::time::Instant::now();
+            costliest = costliest.max(now - began);
+            if now + costliest >= deadline {
                 break;
             }
         }
-        (steps, inputs.collect())
+        (steps, inputs.collect(), costliest.as_secs_f64())
     }
 
     fn apply_one(&mut self, input: HobInput, ctx: &DriverContext, steps: &mut Vec<DriverStep>) {
@@ -546,18 +559,22 @@ impl HobDriver {
         let now = tracker.update(twin)?;
         let config = tracker.config().clone();
         let interval = self.forecast_interval_s.unwrap_or(config.forecast_interval_s);
-        let publish =
-            |made: Result<Forecast, String>, asked_at_s: f64, due_s: &mut f64, forecast: &mut Option<Forecast>| {
-                match made {
-                    Ok(f) => {
-                        // A costly forecast defers the next one: its share of a core stays bounded.
-                        let work = f.newton_iterations as f64 / config.forecast_newton_per_interval as f64;
-                        *due_s = asked_at_s + interval * work.max(1.0);
-                        *forecast = Some(f);
-                    }
-                    Err(e) => tracing::warn!("doneness forecast failed: {e}"),
+        let publish = |made: Result<Forecast, String>,
+                       asked_at_s: f64,
+                       due_s: &mut f64,
+                       forecast: &mut Option<Forecast>,
+                       column: &mut ColumnEngine| {
+            match made {
+                Ok(mut f) => {
+                    // A costly forecast defers the next one: its share of a core stays bounded.
+                    let work = f.newton_iterations as f64 / config.forecast_newton_per_interval as f64;
+                    *due_s = asked_at_s + interval * work.max(1.0);
+                    column.note(&mut f);
+                    *forecast = Some(f);
                 }
-            };
+                Err(e) => tracing::warn!("doneness forecast failed: {e}"),
+            }
+        };
         if let Some(asked) = &mut self.pending {
             if at_s >= asked.published_from_s - STEP_TOLERANCE_S {
                 // Without forecast threads no one else would make it.
@@ -569,7 +586,13 @@ impl HobDriver {
                 };
                 match made {
                     Some(made) => {
-                        publish(made, asked.at_s, &mut self.forecast_due_s, &mut self.forecast);
+                        publish(
+                            made,
+                            asked.at_s,
+                            &mut self.forecast_due_s,
+                            &mut self.forecast,
+                            &mut self.column,
+                        );
                         self.pending = None;
                     }
                     // Counted once, at the step it missed.
@@ -583,7 +606,11 @@ impl HobDriver {
         }
         if interval > 0.0 && self.pending.is_none() && at_s >= self.forecast_due_s - STEP_TOLERANCE_S {
             self.forecast_due_s = at_s + interval;
-            let pending = PendingForecast::ask(twin, tracker, inputs);
+            let by = match config.forecast_engine {
+                ForecastEngine::Fork => ForecastBy::Fork,
+                ForecastEngine::Column => self.column.next(twin, config.forecast_check_every),
+            };
+            let pending = PendingForecast::ask_by(twin, tracker, inputs, by);
             if config.forecast_lag_s > 0.0 {
                 if let Some(pool) = &self.forecasts {
                     pool.submit(pending.clone());
@@ -595,7 +622,13 @@ impl HobDriver {
                     late: false,
                 });
             } else {
-                publish(pending.take(), at_s, &mut self.forecast_due_s, &mut self.forecast);
+                publish(
+                    pending.take(),
+                    at_s,
+                    &mut self.forecast_due_s,
+                    &mut self.forecast,
+                    &mut self.column,
+                );
             }
         }
         let mut state = DonenessState::of(&now, self.forecast.as_ref());
@@ -626,6 +659,7 @@ impl HobDriver {
         self.forecast = None;
         self.pending = None;
         self.forecast_due_s = f64::NEG_INFINITY;
+        self.column = ColumnEngine::Unbuilt;
         self.removed = removed;
     }
 
@@ -708,6 +742,7 @@ impl HobDriver {
                     // The forecast now is the rest's.
                     self.pending = None;
                     self.forecast_due_s = f64::NEG_INFINITY;
+                    self.column.distrust();
                 }
             }
             // Both start over as a new driver (the live service drops the hob's driver once the
@@ -728,6 +763,7 @@ impl HobDriver {
                     Ok(()) => {
                         self.pending = None;
                         self.forecast_due_s = f64::NEG_INFINITY;
+                        self.column.distrust();
                     }
                     Err(e) => self.reject(format!("event flipped: {e}")),
                 }

@@ -98,3 +98,69 @@ fn a_reset_event_restarts_the_source_clocks() {
     assert_eq!(inbox.rejections.len(), 1, "after a reset it is accepted");
     assert_eq!(inbox.inputs.len(), 3);
 }
+
+/// Goal: with `forecast_engine = "column"` every published forecast carries the column's last
+/// comparison with the fork; a column forecast is published only while that comparison agreed,
+/// and no forecast's comparison is older than `forecast_check_every` forecasts.
+#[test]
+fn the_column_engine_publishes_its_check_with_every_forecast() {
+    // The shipped mesh: on a coarser one the column and the fork disagree by 4 % (the fallback's case).
+    let mut scene = crate::scene::Scene::load(concat!(env!("CARGO_MANIFEST_DIR"), "/twin-config/gel-f2.toml")).unwrap();
+    scene.doneness.forecast_engine = ForecastEngine::Column;
+    scene.doneness.forecast_lag_s = 0.0;
+    // One every 5 s however costly (a check costs both engines' work).
+    scene.doneness.forecast_newton_per_interval = usize::MAX;
+    let every = scene.doneness.forecast_check_every;
+    let context = DriverContext {
+        scenes: Arc::new(BTreeMap::from([("gel-f2".to_string(), scene)])),
+        default_scene: "gel-f2".into(),
+        input: InputChoice::Auto,
+        step_s: 1.0,
+        models: Default::default(),
+        forecast_interval_s: Some(5.0),
+        forecasts: None,
+        late_forecasts: LateForecasts::Wait,
+    };
+    let pan = |t: f64| HobInput::Pan {
+        temperature_c: 137.0,
+        source_time_s: t,
+    };
+    let placed = HobInput::Event(crate::live::payload::Event {
+        event: crate::live::payload::EventKind::Placed,
+        scene: None,
+        source_time_s: 0.0,
+    });
+    let mut driver = HobDriver::new("gel-f2");
+    driver.apply(vec![pan(0.0), placed], &context);
+    let mut published: Vec<Forecast> = Vec::new();
+    for k in 1..=80 {
+        let steps = driver.apply(vec![pan(k as f64)], &context);
+        let f = steps.last().and_then(|s| s.doneness).and_then(|d| d.forecast);
+        if let Some(f) = f.filter(|f| published.last().is_none_or(|p| p.made_at_s != f.made_at_s)) {
+            published.push(f);
+        }
+    }
+    assert!(published.len() > every, "{} forecasts", published.len());
+    let mut since_check = 0;
+    for f in &published {
+        let check = f.check.unwrap_or_else(|| panic!("a forecast without its check: {f:?}"));
+        assert!(check.made_at_s <= f.made_at_s + 1e-9);
+        if f.engine == ForecastEngine::Column {
+            assert!(
+                check.agrees,
+                "a column forecast published after a disagreement: {check:?}"
+            );
+        }
+        since_check = if check.made_at_s == f.made_at_s {
+            0
+        } else {
+            since_check + 1
+        };
+        assert!(since_check < every, "a check {since_check} forecasts old");
+    }
+    assert!(
+        published.iter().any(|f| f.engine == ForecastEngine::Column),
+        "the gel's column agrees with the fork at F2 (docs/performance.md), so some are the column's: {:?}",
+        published.iter().map(|f| f.check).collect::<Vec<_>>()
+    );
+}

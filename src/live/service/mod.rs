@@ -172,6 +172,8 @@ struct HobTwin {
     backlog: Vec<HobInput>,
     /// Wall time its twin's steps took in this step period so far (s).
     stepping_s: f64,
+    /// Wall time of its costliest input when it was last stepped (s): what the next may cost.
+    input_cost_s: f64,
 }
 
 /// A hob's inputs are applied for at most this fraction of each step period, over all the rounds
@@ -588,6 +590,7 @@ async fn take_inbox(
                     admitted: admission.admitted,
                     backlog: Vec::new(),
                     stepping_s: 0.0,
+                    input_cost_s: 0.0,
                 },
             );
             admission.admitted += 1;

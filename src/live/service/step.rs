@@ -45,8 +45,10 @@ pub(super) async fn step_all(
         let mut inputs = std::mem::take(&mut hob.backlog);
         inputs.extend(new);
         let share_left_s = HOB_SHARE_OF_PERIOD * period_s - hob.stepping_s;
-        if share_left_s <= 0.0 && hob.driver.twin().is_some() {
-            // Its share of this period is spent: its inputs wait for the next one.
+        // Its share of this period is spent, or what is left would not cover an input as costly
+        // as its costliest last time (the first of a period always goes): its inputs wait.
+        let spent = share_left_s <= 0.0 || (hob.stepping_s > 0.0 && share_left_s < hob.input_cost_s);
+        if spent && hob.driver.twin().is_some() {
             hob.backlog = inputs;
             continue;
         }
@@ -91,10 +93,17 @@ pub(super) async fn step_all(
                     let had_twin = driver.twin().is_some();
                     let began = Instant::now();
                     let deadline = began + Duration::from_secs_f64(share_s);
-                    let (steps, backlog) = driver.apply_until(inputs, &context, deadline);
+                    let (steps, backlog, input_cost_s) = driver.apply_until(inputs, &context, deadline);
                     let apply_s = had_twin.then(|| began.elapsed().as_secs_f64());
                     let newly = (driver.rejected - rejected, driver.late_forecasts - late);
-                    (id, driver, steps.last().copied(), newly, apply_s, backlog)
+                    (
+                        id,
+                        driver,
+                        steps.last().copied(),
+                        newly,
+                        (apply_s, input_cost_s),
+                        backlog,
+                    )
                 })
                 .collect::<Vec<_>>()
         })
@@ -112,7 +121,7 @@ pub(super) async fn step_all(
                 continue;
             }
         };
-        for (id, driver, fresh, (newly_refused, newly_late), apply_s, backlog) in batch {
+        for (id, driver, fresh, (newly_refused, newly_late), (apply_s, input_cost_s), backlog) in batch {
             refused += newly_refused;
             late_forecasts += newly_late;
             apply_times_s.extend(apply_s);
@@ -121,6 +130,7 @@ pub(super) async fn step_all(
                 hob.fresh = fresh;
                 hob.backlog = backlog;
                 hob.stepping_s += apply_s.unwrap_or(0.0);
+                hob.input_cost_s = if apply_s.is_some() { input_cost_s } else { 0.0 };
             }
         }
     }
