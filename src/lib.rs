@@ -23,6 +23,8 @@
 //! - [`live`]: the Zenoh topics' payloads, one hob's driver (shared by the live service and the
 //!   offline replay), the service `run` with an injected shutdown, the hob emulator.
 //! - [`sessions`]: MCAP writer, Zenoh recorder, damage-tolerant reader, replay.
+//! - [`view`]: the live web page (section maps, temperatures with the forecast, doneness), a
+//!   Zenoh client of the twins' topics served over HTTP.
 //! - [`studies`]: offline simulation (CSV), refinement benchmarks, work-precision, stability,
 //!   calibration.
 //! - [`analytical`] (closed-form reference solutions) and [`fuzzing`] (the fuzz targets' entry
@@ -45,6 +47,8 @@ pub mod scene;
 pub mod sessions;
 pub mod studies;
 pub mod twin;
+#[cfg(feature = "service")]
+pub mod view;
 
 pub use scene::Scene;
 pub use twin::{Inputs, Outputs, Twin, TwinError, TwinState};

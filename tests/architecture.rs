@@ -9,7 +9,7 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
 /// The top-level modules from the bottom up; a module may use those of earlier layers only.
-const LAYERS: [&[&str]; 11] = [
+const LAYERS: [&[&str]; 12] = [
     &["analytical"],
     &["fem"],
     &["numerics"],
@@ -19,6 +19,7 @@ const LAYERS: [&[&str]; 11] = [
     &["doneness"],
     &["live"],
     &["sessions"],
+    &["view"],
     &["studies"],
     &["fuzzing"],
 ];

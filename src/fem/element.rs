@@ -35,6 +35,9 @@ pub const Q9_REFERENCE_NODES: [[f64; 2]; 9] = [
 const XI_INDEX: [usize; 9] = [0, 2, 2, 0, 1, 2, 1, 0, 1];
 const ETA_INDEX: [usize; 9] = [0, 0, 2, 2, 0, 1, 2, 1, 1];
 
+/// The Q9 nodes as a 3 × 3 grid, `[η index][ξ index]`: the diagram above, bottom row first.
+pub const Q9_GRID: [[usize; 3]; 3] = [[0, 4, 1], [7, 8, 5], [3, 6, 2]];
+
 /// The three 1D quadratic Lagrange polynomials with nodes at -1, 0, 1.
 #[inline]
 pub fn lagrange3(s: f64) -> [f64; 3] {
@@ -185,6 +188,15 @@ pub fn edge_point(coords: &[[f64; 2]; 3], s: f64) -> EdgePoint {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_q9_grid_places_every_node_at_its_reference_coordinates() {
+        for (eta_index, row) in Q9_GRID.iter().enumerate() {
+            for (xi_index, &node) in row.iter().enumerate() {
+                assert_eq!((XI_INDEX[node], ETA_INDEX[node]), (xi_index, eta_index), "node {node}");
+            }
+        }
+    }
 
     fn sample_points() -> Vec<(f64, f64)> {
         vec![(0.0, 0.0), (0.3, -0.7), (-0.91, 0.25), (1.0, 1.0), (-0.5, 0.5)]

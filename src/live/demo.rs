@@ -1,14 +1,18 @@
-//! The demo: the emulated hob and the live twin in one process on the embedded Zenoh peer, the
-//! twin following only the hob's pan thermocouple. The caller gets the latest value of every topic
+//! The demo: the emulated hob and the live twin in one process on one Zenoh session (the CLI's:
+//! the embedded peer, with the web view on it), the twin following only the hob's pan
+//! thermocouple. The caller gets the latest value of every topic
 //! as it arrives and shows it ([`status_line`], [`doneness_line`]).
 
 use std::collections::BTreeMap;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
+use zenoh::Session;
+
 use crate::live::emulator::EmulatorConfig;
+use crate::live::payload::TWIN_OUTPUTS;
 use crate::live::service::{self, ServeConfig, ServeReport};
-use crate::live::session::{close, Running, SessionOptions, Shutdown};
+use crate::live::session::{Running, Shutdown};
 use crate::live::LiveError;
 use crate::scene::{DonenessConfig, Scene};
 
@@ -36,14 +40,16 @@ pub struct DemoReport {
 /// Runs the demo until the emulated cook (and its rest) ends or `shutdown` completes; `view` gets
 /// the latest values every `view_every`.
 pub fn run(
+    session: &Session,
     config: DemoConfig,
     shutdown: Shutdown,
     view: Box<dyn FnMut(&Latest) + Send>,
-) -> Running<'static, Result<DemoReport, LiveError>> {
-    Box::pin(cook(config, shutdown, view))
+) -> Running<'_, Result<DemoReport, LiveError>> {
+    Box::pin(cook(session, config, shutdown, view))
 }
 
 async fn cook(
+    session: &Session,
     config: DemoConfig,
     shutdown: Shutdown,
     view: Box<dyn FnMut(&Latest) + Send>,
@@ -58,7 +64,6 @@ async fn cook(
         },
         ..hob.scene.clone()
     };
-    let session = SessionOptions::default().open().await?;
     let serve = ServeConfig::for_scene(scene)
         .hobs(hob.hob_id.clone())
         .speed(speed)
@@ -77,12 +82,19 @@ async fn cook(
             }
         }
     };
-    let twin_key = format!("twin/{}/*", hob.hob_id);
-    let twin_outputs = session
-        .declare_subscriber(twin_key.clone())
-        .callback(file_latest(latest.clone()))
-        .await
-        .map_err(|e| LiveError::zenoh(format!("subscribing to {twin_key}"), e))?;
+    // The outputs by name: `twin/{id}/*` would match the section too, and make the twin draw it
+    // for nobody.
+    let mut twin_outputs = Vec::new();
+    for topic in TWIN_OUTPUTS {
+        let twin_key = format!("twin/{}/{topic}", hob.hob_id);
+        twin_outputs.push(
+            session
+                .declare_subscriber(twin_key.clone())
+                .callback(file_latest(latest.clone()))
+                .await
+                .map_err(|e| LiveError::zenoh(format!("subscribing to {twin_key}"), e))?,
+        );
+    }
     let power_key = format!("hob/{}/power", hob.hob_id);
     let power = session
         .declare_subscriber(power_key.clone())
@@ -103,7 +115,7 @@ async fn cook(
         })
     };
     let emulated = tokio::select! {
-        r = crate::live::emulator::run(&session, hob, Box::pin(std::future::pending())) => r.map(|_| ()),
+        r = crate::live::emulator::run(session, hob, Box::pin(std::future::pending())) => r.map(|_| ()),
         _ = shutdown => Ok(()),
     };
     // The twin's last steps after the hob's last sample.
@@ -116,7 +128,6 @@ async fn cook(
     drop(twin_outputs);
     drop(power);
     emulated?;
-    close(&session).await?;
     let latest = latest.lock().expect("latest values lock").clone();
     Ok(DemoReport { service, latest })
 }

@@ -4,9 +4,22 @@
 //!
 //! Inputs (published by a hob or the emulator): `hob/{id}/pan/temperature`, `hob/{id}/power`,
 //! `hob/{id}/setpoint`, `hob/{id}/event`. Outputs (published by the twin): `twin/{id}/core_temperature`,
-//! `twin/{id}/moisture`, `twin/{id}/shrinkage`, `twin/{id}/weight_loss`, `twin/{id}/status`.
+//! `twin/{id}/moisture`, `twin/{id}/shrinkage`, `twin/{id}/weight_loss`, `twin/{id}/doneness`,
+//! `twin/{id}/status`; and `twin/{id}/section` ([`crate::twin::section::Section`]) only while
+//! someone subscribes to it.
 
 use serde::{Deserialize, Serialize};
+
+/// The twin's outputs published every step (after `twin/{id}/`): what to subscribe to by name,
+/// since `twin/{id}/*` also matches the section and so makes the twin draw it.
+pub const TWIN_OUTPUTS: [&str; 6] = [
+    "core_temperature",
+    "doneness",
+    "weight_loss",
+    "moisture",
+    "shrinkage",
+    "status",
+];
 
 /// The temperatures the twin accepts (°C), as the scene files do.
 pub const TEMPERATURE_RANGE_C: (f64, f64) = (-50.0, 400.0);

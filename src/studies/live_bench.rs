@@ -32,6 +32,9 @@ pub struct LiveBenchConfig {
     pub warmup: f64,
     /// Model step (s); the service runs in real time.
     pub step: f64,
+    /// Web viewers to try: each reads one hob's event stream from the view the run serves
+    /// ([`crate::view`]), as a browser showing that hob would; 0: no view served.
+    pub viewers: Vec<usize>,
 }
 
 /// What one run measured.
@@ -57,6 +60,15 @@ pub struct LiveRun {
     pub late_forecasts: u64,
     /// CPU time of the process per wall second in the measured seconds (cores).
     pub cpu_cores: f64,
+    /// Web viewers attached, the sections the twins drew for them (whole run) and the bytes of
+    /// events the viewers received in the measured seconds.
+    pub viewers: usize,
+    pub sections: u64,
+    pub view_bytes: u64,
+    /// Mean wall time a section took the service to draw, serialise and publish (ms).
+    pub section_ms: f64,
+    /// Wall seconds measured.
+    pub measured_s: f64,
 }
 
 /// Runs the benchmark for each of `scenes`; the runs, in order. `log` gets progress lines.
@@ -83,24 +95,30 @@ async fn measure_all(
     );
     let mut runs = Vec::new();
     let mut k = 0;
+    invalid_unless!(
+        args.hobs.iter().all(|&n| args.viewers.iter().all(|&v| v <= n)),
+        "each viewer watches its own hob: --viewers must not exceed --hobs"
+    );
     for scene in scenes {
         for &interval in &args.forecast_intervals_s {
             for &n in &args.hobs {
-                log(&format!(
-                    "bench live: {} × {n}, forecasts {}, {} s measured after {} s",
-                    scene.name,
-                    if interval > 0.0 {
-                        format!("every {interval} s")
-                    } else {
-                        "off".into()
-                    },
-                    args.seconds,
-                    args.warmup
-                ));
-                let run = measure(scene, n, interval, args, k).await?;
-                log(&row(&run));
-                runs.push(run);
-                k += 1;
+                for &viewers in &args.viewers {
+                    log(&format!(
+                        "bench live: {} × {n}, forecasts {}, {viewers} viewers, {} s measured after {} s",
+                        scene.name,
+                        if interval > 0.0 {
+                            format!("every {interval} s")
+                        } else {
+                            "off".into()
+                        },
+                        args.seconds,
+                        args.warmup
+                    ));
+                    let run = measure(scene, n, interval, viewers, args, k).await?;
+                    log(&row(&run));
+                    runs.push(run);
+                    k += 1;
+                }
             }
         }
     }
@@ -128,10 +146,13 @@ fn hob_index(key: &str) -> Option<usize> {
         .find_map(|part| part.strip_prefix('h').and_then(|i| i.parse().ok()))
 }
 
+/// One run: `n` burgers fed for the warm-up and the measured seconds, forecasts every
+/// `forecast_interval_s`, `viewers` of them watched on the web view.
 async fn measure(
     scene: &Scene,
     n: usize,
     forecast_interval_s: f64,
+    viewers: usize,
     args: &LiveBenchConfig,
     k: usize,
 ) -> Result<LiveRun, LiveError> {
@@ -192,6 +213,26 @@ async fn measure(
     };
     let service_started = Instant::now();
     let (stop_tx, service) = service::spawn(session.clone(), config);
+    let view_bytes = Arc::new(std::sync::atomic::AtomicU64::new(0));
+    let view = if viewers > 0 {
+        let view = crate::view::start(&session, &prefix, "127.0.0.1:0")
+            .await
+            .map_err(|e| LiveError::Invalid(format!("starting the web view: {e}")))?;
+        let addr = view.url.trim_start_matches("http://").trim_end_matches('/').to_string();
+        let readers: Vec<_> = (0..viewers)
+            .map(|i| {
+                tokio::spawn(watch_hob(
+                    addr.clone(),
+                    format!("h{i}"),
+                    view_bytes.clone(),
+                    measuring.clone(),
+                ))
+            })
+            .collect();
+        Some((view, readers))
+    } else {
+        None
+    };
     // Let the service declare its subscribers before the first sample.
     tokio::time::sleep(Duration::from_secs(1)).await;
     let put = |key: String, bytes: Vec<u8>| {
@@ -264,6 +305,12 @@ async fn measure(
     let (measured_at, cpu_before) = measured_from.unwrap_or((Instant::now(), cpu_time_s()));
     let wall_s = measured_at.elapsed().as_secs_f64();
     let cpu_cores = (cpu_time_s() - cpu_before) / wall_s;
+    if let Some((view, readers)) = view {
+        readers.iter().for_each(|r| r.abort());
+        view.stop()
+            .await
+            .map_err(|e| LiveError::Invalid(format!("stopping the web view: {e}")))?;
+    }
     let _ = stop_tx.send(());
     let report = service
         .await
@@ -303,11 +350,58 @@ async fn measure(
         without_forecast,
         late_forecasts: report.late_forecasts,
         cpu_cores,
+        viewers,
+        sections: report.sections,
+        view_bytes: view_bytes.load(std::sync::atomic::Ordering::Relaxed),
+        measured_s: wall_s,
+        section_ms: if report.sections > 0 {
+            1e3 * report.section_wall_s / report.sections as f64
+        } else {
+            f64::NAN
+        },
     })
 }
 
+/// A browser watching hob `hob` on the view at `addr`: asks for its event stream until the hob
+/// is known, then reads it, counting the bytes read while `measuring`.
+async fn watch_hob(
+    addr: String,
+    hob: String,
+    bytes: Arc<std::sync::atomic::AtomicU64>,
+    measuring: Arc<std::sync::atomic::AtomicBool>,
+) {
+    use tokio::io::{AsyncReadExt, AsyncWriteExt};
+    let request = format!("GET /api/hobs/{hob}/events HTTP/1.1\r\nHost: bench\r\n\r\n");
+    let mut buffer = vec![0u8; 1 << 16];
+    loop {
+        let Ok(mut stream) = tokio::net::TcpStream::connect(&addr).await else {
+            return;
+        };
+        if stream.write_all(request.as_bytes()).await.is_err() {
+            return;
+        }
+        let Ok(first) = stream.read(&mut buffer).await else {
+            return;
+        };
+        // Before the hob's first output the view answers 404: ask again shortly.
+        if !buffer[..first].starts_with(b"HTTP/1.1 200") {
+            tokio::time::sleep(Duration::from_millis(200)).await;
+            continue;
+        }
+        while let Ok(read) = stream.read(&mut buffer).await {
+            if read == 0 {
+                return;
+            }
+            if measuring.load(std::sync::atomic::Ordering::Relaxed) {
+                bytes.fetch_add(read as u64, std::sync::atomic::Ordering::Relaxed);
+            }
+        }
+        return;
+    }
+}
+
 /// The Markdown table's heading row.
-pub const TABLE_HEAD: &str = "| scene | burgers | forecasts every (s) | predictions | overruns | round p50 / p99 (ms) | latency p50 / p99 / max (ms) | forecast age p50 / p99 / max (s) | doneness without a forecast | late forecasts (whole run) | CPU (cores) |\n|---|---|---|---|---|---|---|---|---|---|---|\n";
+pub const TABLE_HEAD: &str = "| scene | burgers | forecasts every (s) | viewers | predictions | overruns | round p50 / p99 (ms) | latency p50 / p99 / max (ms) | forecast age p50 / p99 / max (s) | doneness without a forecast | late forecasts (whole run) | sections drawn (whole run) | ms a section | viewers' MB/s | CPU (cores) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
 
 /// One run as a Markdown table row.
 pub fn row(r: &LiveRun) -> String {
@@ -329,9 +423,10 @@ pub fn row(r: &LiveRun) -> String {
         ("–".into(), "–".into(), "–".into())
     };
     format!(
-        "| {} | {} | {interval} | {} | {} | {:.1} / {:.1} | {:.1} / {:.1} / {:.0} | {age} | {without} | {late} | {:.2} |",
+        "| {} | {} | {interval} | {} | {} | {} | {:.1} / {:.1} | {:.1} / {:.1} / {:.0} | {age} | {without} | {late} | {} | {} | {:.2} | {:.2} |",
         r.scene,
         r.burgers,
+        r.viewers,
         r.steps,
         r.overruns,
         r.round_ms[0],
@@ -339,6 +434,13 @@ pub fn row(r: &LiveRun) -> String {
         r.latency_ms[0],
         r.latency_ms[1],
         r.latency_ms[2],
+        r.sections,
+        if r.sections > 0 {
+            format!("{:.2}", r.section_ms)
+        } else {
+            "–".into()
+        },
+        r.view_bytes as f64 / 1e6 / r.measured_s,
         r.cpu_cores
     )
 }

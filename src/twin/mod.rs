@@ -13,6 +13,7 @@ pub mod column;
 mod cook;
 mod events;
 mod outputs;
+pub mod section;
 mod solve;
 mod state;
 pub mod tier;

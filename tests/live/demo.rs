@@ -22,6 +22,10 @@ fn the_demo_writes_its_log_lines_to_its_log_file_not_into_the_view() {
         stderr.contains("log lines go to"),
         "the demo names its log file: {stderr}"
     );
+    assert!(
+        stderr.contains("view: open http://127.0.0.1:") && stderr.contains("?hob=demo"),
+        "the demo prints its web view's address: {stderr}"
+    );
     // Without the colours a terminal would get: " INFO " in the file, "INFO" between escapes here.
     for level in ["INFO", "WARN", "ERROR"] {
         assert!(!stderr.contains(level), "a log line in the view: {stderr}");

@@ -80,6 +80,8 @@ async fn two_shards_serve_four_hobs_and_survive_each_other() {
         .await
         .unwrap();
     let seen: Arc<Mutex<Vec<(String, String, String)>>> = Arc::default();
+    // `twin/*/*` also matches the sections: the twins draw them for this subscriber (as for any),
+    // which this test of the shards' division of the fleet lets them do.
     let subscriber = session.declare_subscriber(format!("{PREFIX}twin/*/*")).await.unwrap();
     let sink = seen.clone();
     tokio::spawn(async move {

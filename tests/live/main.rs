@@ -7,3 +7,4 @@ mod demo;
 mod fleet;
 mod schemas;
 mod service;
+mod view;

@@ -6,6 +6,7 @@ use hobtwin::live::payload::{
     CoreTemperature, Event, EventKind, Moisture, PanTemperature, Power, Setpoint, Shrinkage, WeightLoss,
 };
 use hobtwin::live::service::Status;
+use hobtwin::twin::section::{Section, SectionGrid};
 use serde_json::Value;
 
 fn schema(name: &str) -> Value {
@@ -124,6 +125,10 @@ fn every_payload_matches_its_schema() {
             mean_thickness_m: 0.0198,
         }),
     );
+    // A section of the shipped burger as the twin draws it (nulls outside, numbers inside).
+    let twin = hobtwin::twin::Twin::new(hobtwin::scene::Scene::load("twin-config/burger-f2.toml").unwrap()).unwrap();
+    let grid = SectionGrid::for_mesh(&twin.model().mesh, 60);
+    check("section", &j(&Section::of(&twin, &grid)));
     for factor in [31.7, f64::NAN] {
         check(
             "status",

@@ -8,32 +8,20 @@ what comes back.
 """
 
 import json
-import signal
-import socket
 import subprocess
 import sys
 import threading
 import time
 
-import zenoh
+
+from common import free_port, peer_session, stop, wait_for
 
 PREFIX = "pyclient/"
 HOB = "pyhob"
 
 
-def free_port():
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
-def wait_for(condition, what, timeout_s=90.0):
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if condition():
-            return
-        time.sleep(0.1)
-    raise AssertionError(f"timed out waiting for {what}")
 
 
 def main():
@@ -48,11 +36,7 @@ def main():
     session = None
     try:
         time.sleep(1.0)
-        config = zenoh.Config()
-        config.insert_json5("mode", '"peer"')
-        config.insert_json5("connect/endpoints", json.dumps([endpoint]))
-        config.insert_json5("scouting/multicast/enabled", "false")
-        session = zenoh.open(config)
+        session = peer_session(endpoint)
 
         lock = threading.Lock()
         received = {}
@@ -63,7 +47,12 @@ def main():
             with lock:
                 received.setdefault(topic, []).append(value)
 
-        subscriber = session.declare_subscriber(f"{PREFIX}twin/{HOB}/*", on_sample)
+        # The outputs by name: twin/{id}/* would match twin/{id}/section too and make the twin draw
+        # its section every step for this client.
+        subscribers = [
+            session.declare_subscriber(f"{PREFIX}twin/{HOB}/{topic}", on_sample)
+            for topic in ["core_temperature", "doneness", "weight_loss", "moisture", "shrinkage", "status"]
+        ]
 
         def latest(topic):
             with lock:
@@ -112,25 +101,12 @@ def main():
         t0 = latest("core_temperature")["time_s"]
         wait_for(lambda: latest("core_temperature")["time_s"] > t0 + 5, "the twin to keep running")
         assert latest("status")["health"] == "running"
-        subscriber.undeclare()
+        for subscriber in subscribers:
+            subscriber.undeclare()
         print(f"python client: core {core['core_c']:.2f} °C at {core['time_s']:.0f} s, "
               f"snapshot with {len(product)} product nodes, bad payload reported: {status['last_rejection']}")
     finally:
-        if session is not None:
-            session.close()
-        if emulate is not None:
-            emulate.terminate()
-            emulate.wait(timeout=10)
-        serve.send_signal(signal.SIGTERM)
-        try:
-            code = serve.wait(timeout=15)
-        except subprocess.TimeoutExpired:
-            serve.kill()
-            raise
-    stderr = serve.stderr.read()
-    assert code == 0, f"serve exited with {code}: {stderr}"
-    assert "stopped:" in stderr, stderr
-
+        stop(serve, emulate, session)
 
 if __name__ == "__main__":
     main()

@@ -49,7 +49,11 @@ async fn replay_twin_record_round_trip_matches_simulate_replay() {
     let (stop_recorder, stop_rx) = tokio::sync::oneshot::channel::<()>();
     let recorder_session = b.clone();
     let record_config = RecordConfig {
-        keys: vec![format!("{prefix}twin/**")],
+        // The outputs by name: `twin/**` would also subscribe to the sections, drawn for nobody.
+        keys: hobtwin::live::payload::TWIN_OUTPUTS
+            .iter()
+            .map(|topic| format!("{prefix}twin/*/{topic}"))
+            .collect(),
         out: out.clone(),
         writer: WriterOptions::default(),
     };

@@ -1,4 +1,5 @@
-//! The live commands: `demo`, `serve`, `emulate`, `router`.
+//! The live commands: `demo`, `serve`, `emulate`, `router`; `demo` and `serve --http` also serve
+//! the web view.
 
 use std::collections::BTreeMap;
 use std::io::IsTerminal;
@@ -14,6 +15,7 @@ use hobtwin::live::service::{self, ServeConfig};
 use hobtwin::live::session::{close, session_config_with_mode, shutdown_signal, SessionOptions};
 use hobtwin::scene::Scene;
 use hobtwin::sessions::recording::{self, RecordConfig, WriterOptions};
+use hobtwin::view::{View, ViewError};
 
 /// Where the Zenoh session connects.
 #[derive(clap::Args, Clone, Default)]
@@ -64,6 +66,10 @@ pub struct DemoArgs {
     /// Rest the product this long after the cook (s), the twin following its carry-over.
     #[arg(long, default_value_t = 0.0)]
     rest: f64,
+    /// Serve the web view on this address (host:port; if it is taken, a free port is used);
+    /// `off`: none.
+    #[arg(long, default_value = DEFAULT_HTTP)]
+    http: String,
     /// Where the log lines go (`-`: standard error). The live view is drawn on the terminal, so by
     /// default they go to this file, not into the view.
     #[arg(long, default_value_os_t = std::env::temp_dir().join("hobtwin-demo.log"))]
@@ -75,6 +81,37 @@ impl DemoArgs {
     pub fn log_file(&self) -> Option<&std::path::Path> {
         (self.log.as_os_str() != "-").then_some(self.log.as_path())
     }
+}
+
+/// Where `demo` serves its web view unless told otherwise.
+const DEFAULT_HTTP: &str = "127.0.0.1:8123";
+
+/// Starts the web view on `addr` (for the demo: on a free port if `addr` is taken), printing
+/// where it is; `None` for `off`.
+async fn start_view(
+    session: &zenoh::Session,
+    prefix: &str,
+    addr: &str,
+    hob: Option<&str>,
+    fallback: bool,
+) -> Result<Option<View>> {
+    if addr == "off" {
+        return Ok(None);
+    }
+    let view = match hobtwin::view::start(session, prefix, addr).await {
+        Err(ViewError::Io { cause, .. }) if fallback && cause.kind() == std::io::ErrorKind::AddrInUse => {
+            let host = addr.rsplit_once(':').map_or("127.0.0.1", |(h, _)| h);
+            eprintln!("view: {addr} is taken; serving on a free port instead");
+            hobtwin::view::start(session, prefix, &format!("{host}:0")).await?
+        }
+        other => other?,
+    };
+    let page = match hob {
+        Some(id) => format!("{}?hob={id}", view.url),
+        None => view.url.clone(),
+    };
+    eprintln!("view: open {page} in a browser");
+    Ok(Some(view))
 }
 
 /// The emulated hob of `scene` at `level`.
@@ -121,11 +158,18 @@ pub async fn demo(args: DemoArgs) -> Result<()> {
             last_printed = t;
         }
     };
+    let session = SessionOptions::default().open().await?;
+    let web = start_view(&session, "", &args.http, Some(&hob.hob_id), true).await?;
     let config = DemoConfig {
         hob,
         view_every: std::time::Duration::from_millis(100),
     };
-    let report = demo::run(config, Box::pin(shutdown_signal()), Box::new(view)).await?;
+    let report = demo::run(&session, config, Box::pin(shutdown_signal()), Box::new(view)).await;
+    if let Some(web) = web {
+        web.stop().await?;
+    }
+    close(&session).await?;
+    let report = report?;
     if interactive {
         eprintln!("\n");
     }
@@ -164,6 +208,9 @@ pub struct ServeArgs {
     /// Also record the served hobs' inputs and the twins' outputs to this MCAP file.
     #[arg(long)]
     record: Option<PathBuf>,
+    /// Serve the web view on this address (host:port, e.g. 127.0.0.1:8123; port 0: a free one).
+    #[arg(long)]
+    http: Option<String>,
     /// Doneness forecasts every this many seconds of a hob's time (default: each scene's
     /// `doneness.forecast_interval_s`, 5 s; about 0.3 s of one core each); 0: none.
     #[arg(long)]
@@ -207,10 +254,10 @@ pub async fn serve(args: ServeArgs) -> Result<()> {
         .late_forecasts(args.late_forecasts);
     let recorder = args.record.as_ref().map(|path| {
         let record = RecordConfig {
-            keys: vec![
-                format!("{prefix}hob/{}/**", args.hobs),
-                format!("{prefix}twin/{}/**", args.hobs),
-            ],
+            keys: recording::default_keys(&args.hobs)
+                .into_iter()
+                .map(|k| format!("{prefix}{k}"))
+                .collect(),
             out: path.clone(),
             writer: WriterOptions {
                 metadata: BTreeMap::from([
@@ -234,7 +281,14 @@ pub async fn serve(args: ServeArgs) -> Result<()> {
         });
         (stop, task)
     });
+    let web = match &args.http {
+        Some(addr) => start_view(&session, &prefix, addr, None, false).await?,
+        None => None,
+    };
     let report = service::run(&session, config, Box::pin(shutdown_signal())).await;
+    if let Some(web) = web {
+        web.stop().await?;
+    }
     if let Some((stop, task)) = recorder {
         let _ = stop.send(());
         let recorded = task.await.context("the recorder task")??;

@@ -19,9 +19,14 @@ pub struct RecordArgs {
     /// The MCAP file to write (replaced if it exists).
     #[arg(long)]
     out: PathBuf,
-    /// Key expressions to record (after --prefix).
-    #[arg(long, num_args = 1.., default_values_t = vec!["hob/**".to_string(), "twin/**".to_string()])]
+    /// Key expressions to record (after --prefix); default: every hob's inputs (`hob/**`) and
+    /// every twin's outputs by name (`twin/*/core_temperature`, …), the section only with --section.
+    #[arg(long, num_args = 1..)]
     keys: Vec<String>,
+    /// Also record the twins' sections (`twin/*/section`, about 100 kB a step each); the twins
+    /// draw them only while someone subscribes, as this then does.
+    #[arg(long)]
+    section: bool,
     /// Close a chunk and flush the file at least this often (s).
     #[arg(long, default_value_t = 2.0)]
     flush_interval: f64,
@@ -39,7 +44,15 @@ pub async fn record(args: RecordArgs) -> Result<()> {
         "--flush-interval must be a positive number of seconds (got {})",
         args.flush_interval
     );
-    let keys: Vec<String> = args.keys.iter().map(|k| format!("{}{k}", args.zenoh.prefix)).collect();
+    let mut keys = if args.keys.is_empty() {
+        recording::default_keys("*")
+    } else {
+        args.keys.clone()
+    };
+    if args.section {
+        keys.push("twin/*/section".into());
+    }
+    let keys: Vec<String> = keys.iter().map(|k| format!("{}{k}", args.zenoh.prefix)).collect();
     let mut metadata = BTreeMap::from([("recorder".to_string(), "hobtwin record".to_string())]);
     if let Some(scene) = &args.scene {
         metadata.insert("scene".into(), scene.clone());

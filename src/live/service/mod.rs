@@ -13,8 +13,9 @@
 //! Topics (with `prefix` in front, JSON payloads of [`crate::live::payload`]): inputs
 //! `hob/{id}/pan/temperature`, `hob/{id}/power`, `hob/{id}/setpoint`, `hob/{id}/event`; outputs
 //! `twin/{id}/core_temperature`, `twin/{id}/moisture`, `twin/{id}/shrinkage`, `twin/{id}/weight_loss`,
-//! `twin/{id}/status`; the queryable `twin/{id}/state` (a full snapshot) and the liveliness token
-//! `twin/{id}/alive`.
+//! `twin/{id}/status`, and `twin/{id}/section` while someone subscribes to it
+//! ([`crate::twin::section`]); the queryable `twin/{id}/state` (a full snapshot) and the
+//! liveliness token `twin/{id}/alive`.
 
 mod admission;
 mod config;
@@ -98,6 +99,10 @@ pub struct ServeReport {
     /// Forecasts not made by the step they were due at (each published by a later step, unless
     /// the steps wait for them).
     pub late_forecasts: u64,
+    /// Sections drawn and published (only while someone subscribed to a twin's section), and
+    /// the wall time drawing, serialising and publishing them took (s).
+    pub sections: u64,
+    pub section_wall_s: f64,
     /// Wall time of each round: taking the inputs, stepping the twins they complete, publishing
     /// (s); and when it began (wall s since the service started).
     pub step_wall_s: Vec<f64>,
@@ -174,6 +179,7 @@ struct HobTwin {
     stepping_s: f64,
     /// Wall time of its costliest input when it was last stepped (s): what the next may cost.
     input_cost_s: f64,
+    section: Option<SectionFeed>,
 }
 
 /// A hob's inputs are applied for at most this fraction of each step period, over all the rounds
@@ -401,7 +407,9 @@ async fn serve(session: &Session, config: ServeConfig, shutdown: Shutdown) -> Re
                 f64::INFINITY
             };
         }
-        publish_predictions(&config, session, &mut twins).await;
+        let (sections, section_wall_s) = publish_predictions(&config, session, &mut twins).await;
+        report.sections += sections;
+        report.section_wall_s += section_wall_s;
         if housekeeping {
             publish_statuses(&config, session, &twins, now_s, report.overruns, factor).await;
         }
@@ -444,7 +452,9 @@ async fn serve(session: &Session, config: ServeConfig, shutdown: Shutdown) -> Re
         report.hobs_served = report.hobs_served.max(twins.len());
     }
     // Final status, then undeclare the inputs.
-    publish_predictions(&config, session, &mut twins).await;
+    let (sections, section_wall_s) = publish_predictions(&config, session, &mut twins).await;
+    report.sections += sections;
+    report.section_wall_s += section_wall_s;
     publish_statuses(
         &config,
         session,
@@ -578,6 +588,10 @@ async fn take_inbox(
                 .await
                 .map_err(|e| tracing::warn!(hob = id, "liveliness token: {e}"))
                 .ok();
+            let section = SectionFeed::declare(session, config.key(&format!("twin/{id}/section")))
+                .await
+                .map_err(|e| tracing::warn!(hob = id, "{e}"))
+                .ok();
             twins.insert(
                 id.clone(),
                 HobTwin {
@@ -591,6 +605,7 @@ async fn take_inbox(
                     backlog: Vec::new(),
                     stepping_s: 0.0,
                     input_cost_s: 0.0,
+                    section,
                 },
             );
             admission.admitted += 1;

@@ -11,6 +11,37 @@ use zenoh::Session;
 use crate::live::driver::DriverStep;
 use crate::live::payload::{CoreTemperature, Moisture, Shrinkage, WeightLoss};
 use crate::live::{to_json, LiveError};
+use crate::twin::section::{Section, SectionGrid, DEFAULT_WIDTH_PX};
+
+/// `twin/{id}/section`: drawn and published only while a subscriber matches it (a viewer, a
+/// recorder that asked for it), so that a section nobody watches costs nothing.
+pub(super) struct SectionFeed {
+    publisher: zenoh::pubsub::Publisher<'static>,
+    /// Set by Zenoh's matching listener, on its threads.
+    watched: Arc<std::sync::atomic::AtomicBool>,
+}
+
+impl SectionFeed {
+    pub(super) async fn declare(session: &Session, key: String) -> Result<SectionFeed, LiveError> {
+        let publisher = session
+            .declare_publisher(key.clone())
+            .await
+            .map_err(|e| LiveError::zenoh(format!("declaring the publisher of {key}"), e))?;
+        let watched = Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let flag = watched.clone();
+        publisher
+            .matching_listener()
+            .callback(move |status| flag.store(status.matching(), std::sync::atomic::Ordering::Relaxed))
+            .background()
+            .await
+            .map_err(|e| LiveError::zenoh(format!("listening for subscribers of {key}"), e))?;
+        Ok(SectionFeed { publisher, watched })
+    }
+
+    fn watched(&self) -> bool {
+        self.watched.load(std::sync::atomic::Ordering::Relaxed)
+    }
+}
 
 /// Publishes the status of each refused hob when it is refused, then every
 /// [`REFUSED_STATUS_EVERY_S`] while it still publishes.
@@ -66,12 +97,15 @@ pub(super) async fn put_json(session: &Session, key: String, value: &impl Serial
     }
 }
 
-/// Publishes the predictions of each twin's newest step since the last call.
+/// Publishes the predictions of each twin's newest step since the last call, and the section of
+/// each watched one; returns how many sections it drew and the wall time they took (s).
 pub(super) async fn publish_predictions(
     config: &ServeConfig,
     session: &Session,
     twins: &mut BTreeMap<String, HobTwin>,
-) {
+) -> (u64, f64) {
+    let mut sections = 0;
+    let mut section_wall_s = 0.0;
     for (id, hob) in twins.iter_mut() {
         // Predictions only for a new step of a placed product (a power-driven pan preheating
         // cooks nothing yet).
@@ -85,7 +119,20 @@ pub(super) async fn publish_predictions(
                 tracing::warn!("publishing {key}: {e}");
             }
         }
+        if let (Some(feed), Some(twin)) = (&hob.section, hob.driver.twin()) {
+            if feed.watched() {
+                let began = Instant::now();
+                let section = Section::of(twin, &SectionGrid::for_mesh(&twin.model().mesh, DEFAULT_WIDTH_PX));
+                let bytes = serde_json::to_vec(&section).unwrap_or_default();
+                sections += 1;
+                if let Err(e) = feed.publisher.put(bytes).await {
+                    tracing::warn!(hob = id, "publishing the section: {e}");
+                }
+                section_wall_s += began.elapsed().as_secs_f64();
+            }
+        }
     }
+    (sections, section_wall_s)
 }
 
 /// Publishes every twin's status.

@@ -28,7 +28,7 @@ use serde::{Deserialize, Serialize};
 const PROFILE: &str = "";
 
 /// The payload schemas by the topic's last part (after `hob/{id}/` or `twin/{id}/`).
-pub const SCHEMAS: [(&str, &str, &str); 10] = [
+pub const SCHEMAS: [(&str, &str, &str); 11] = [
     (
         "pan/temperature",
         "hobtwin.pan_temperature",
@@ -67,6 +67,11 @@ pub const SCHEMAS: [(&str, &str, &str); 10] = [
         include_str!("../../../schemas/doneness.json"),
     ),
     ("status", "hobtwin.status", include_str!("../../../schemas/status.json")),
+    (
+        "section",
+        "hobtwin.section",
+        include_str!("../../../schemas/section.json"),
+    ),
 ];
 
 /// The message encoding of payloads that are not JSON (kept, so nothing on the wire is lost).
@@ -116,6 +121,18 @@ pub fn split_topic(topic: &str) -> Option<(&str, &str, &str)> {
         offset += chunk.len() + 1;
     }
     None
+}
+
+/// What a recording of hobs `hobs` (a key-expression chunk) holds by default: their inputs and
+/// their twins' outputs by name, not the section (a subscription to it makes the twin draw it).
+pub fn default_keys(hobs: &str) -> Vec<String> {
+    std::iter::once(format!("hob/{hobs}/**"))
+        .chain(
+            crate::live::payload::TWIN_OUTPUTS
+                .iter()
+                .map(|t| format!("twin/{hobs}/{t}")),
+        )
+        .collect()
 }
 
 /// The schema (name, JSON) of a topic, if it is one of the twin's.

@@ -170,6 +170,10 @@ pub struct LiveArgs {
     /// The burger scenes (tiers) to try.
     #[arg(long, value_delimiter = ',', default_values_t = vec!["twin-config/burger-f2.toml".to_string()])]
     scene: Vec<String>,
+    /// Web viewers to try: each watches one hob's page stream (section included) through the
+    /// view the run serves; 0: no view at all.
+    #[arg(long, value_delimiter = ',', default_values_t = vec![0])]
+    viewers: Vec<usize>,
     /// Also write the table as Markdown to this file.
     #[arg(long)]
     markdown: Option<PathBuf>,
@@ -246,6 +250,7 @@ pub fn bench(args: BenchArgs) -> Result<()> {
                 seconds: a.seconds,
                 warmup: a.warmup,
                 step: a.step,
+                viewers: a.viewers,
             };
             let runs =
                 crate::runtime()?.block_on(live_bench::run(&scenes, &config, &mut |line| eprintln!("{line}")))?;

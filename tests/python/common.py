@@ -1,0 +1,52 @@
+"""What the independent Python checks share: free ports, waiting with a timeout, a Zenoh peer session
+on loopback, and stopping the hobtwin processes they start."""
+
+import json
+import signal
+import socket
+import subprocess
+import time
+
+
+def free_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def wait_for(condition, what, timeout_s=90.0):
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if condition():
+            return
+        time.sleep(0.1)
+    raise AssertionError(f"timed out waiting for {what}")
+
+
+def peer_session(endpoint):
+    """A Zenoh peer connected to `endpoint`, multicast scouting off."""
+    import zenoh
+
+    config = zenoh.Config()
+    config.insert_json5("mode", '"peer"')
+    config.insert_json5("connect/endpoints", json.dumps([endpoint]))
+    config.insert_json5("scouting/multicast/enabled", "false")
+    return zenoh.open(config)
+
+
+def stop(serve, emulate=None, session=None):
+    """Closes `session`, ends `emulate`, sends `serve` SIGTERM; asserts serve exits 0 and says so."""
+    if session is not None:
+        session.close()
+    if emulate is not None:
+        emulate.terminate()
+        emulate.wait(timeout=10)
+    serve.send_signal(signal.SIGTERM)
+    try:
+        code = serve.wait(timeout=20)
+    except subprocess.TimeoutExpired:
+        serve.kill()
+        raise
+    stderr = serve.stderr.read()
+    assert code == 0, f"serve exited with {code}: {stderr}"
+    assert "stopped:" in stderr, stderr
