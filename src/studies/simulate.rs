@@ -378,36 +378,20 @@ pub fn simulate_replay(
     mut progress: impl FnMut(f64),
 ) -> ReplayRun {
     let started = Instant::now();
-    let mut inbox = crate::live::driver::HobInbox::default();
-    let mut driver = crate::live::driver::HobDriver::new(&context.default_scene);
     let mut run = ReplayRun::default();
     let total = recording.messages.len().max(1);
-    for (k, message) in recording.by_log_time().into_iter().enumerate() {
-        if k % 64 == 0 {
-            progress(k as f64 / total as f64);
-        }
-        let Some((id, topic)) = crate::live::driver::InputTopic::parse_key(prefix, &message.topic) else {
-            continue;
-        };
-        if id != hob {
-            continue;
-        }
-        run.inputs += 1;
-        inbox.file(topic, &message.topic, &message.data);
-        let arrived = inbox.take();
-        run.rejected += arrived.rejected;
-        if let Some(r) = arrived.rejections.last() {
-            run.last_rejection = Some(r.clone());
-        }
-        let refused = driver.rejected;
-        for step in driver.apply(arrived.inputs, context) {
-            run.steps.push((message.log_time_ns, step));
-        }
-        run.rejected += driver.rejected - refused;
-        if driver.rejected > refused {
-            run.last_rejection = driver.last_rejection.clone();
-        }
-    }
+    let messages = recording.by_log_time();
+    let (tally, driver) = crate::live::driver::replay_hob(
+        messages.iter().map(|m| (&*m.topic, m.log_time_ns, m.data.as_slice())),
+        hob,
+        prefix,
+        context,
+        |log_time_ns, steps, _| run.steps.extend(steps.into_iter().map(|s| (log_time_ns, s))),
+        |k| progress(k as f64 / total as f64),
+    );
+    run.inputs = tally.inputs;
+    run.rejected = tally.rejected;
+    run.last_rejection = tally.last_rejection;
     run.wall_time_s = started.elapsed().as_secs_f64();
     run.solver = driver.twin().map(|t| t.stats());
     run

@@ -20,7 +20,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::fem::element::Q9_GRID;
 use crate::fem::mesh::{Body, Mesh};
-use crate::twin::Twin;
+use crate::twin::{NodeSample, Twin};
 
 /// Pixels across the mirrored section by default: 0.46 mm each for the 50 mm burger.
 pub const DEFAULT_WIDTH_PX: usize = 240;
@@ -118,14 +118,17 @@ pub struct Fields<'a> {
 impl Section {
     /// The section of `twin` now, on `grid` (made by [`SectionGrid::for_mesh`] of its mesh).
     pub fn of(twin: &Twin, grid: &SectionGrid) -> Section {
-        let nodes = twin.snapshot();
+        Section::of_nodes(&twin.model().mesh, &twin.snapshot(), grid, twin.outputs().time_s)
+    }
+
+    /// The section of a snapshot `nodes` of a twin on `mesh` (its [`Twin::snapshot`]).
+    pub fn of_nodes(mesh: &Mesh, nodes: &[NodeSample], grid: &SectionGrid, time_s: f64) -> Section {
         let positions_m: Vec<[f64; 2]> = nodes
             .iter()
             .map(|n| [n.r_m + n.displacement_r_m, n.z_m + n.displacement_z_m])
             .collect();
         let temperature_c: Vec<f64> = nodes.iter().map(|n| n.temperature_c).collect();
         let water_kg_m3: Vec<f64> = nodes.iter().map(|n| n.water_kg_m3).collect();
-        let mesh = &twin.model().mesh;
         let fields = Fields {
             elements: &mesh.elements,
             element_body: &mesh.element_body,
@@ -133,7 +136,7 @@ impl Section {
             temperature_c: &temperature_c,
             water_kg_m3: &water_kg_m3,
         };
-        Section::draw(&fields, grid, twin.outputs().time_s)
+        Section::draw(&fields, grid, time_s)
     }
 
     /// Rasterises `fields` on `grid`.

@@ -7,6 +7,8 @@
 //! | `/view.js` | its script |
 //! | `/api/hobs` | the hobs seen: id, health, time, core temperature, doneness state (JSON) |
 //! | `/api/hobs/{id}/events?updates=N` | `snapshot`, then `update` events with what changed |
+//! | `/api/recording` | a recorded session's steps, their points and payloads (`hobtwin view FILE`) |
+//! | `/api/recording/section/{step}` | the section of one recorded step, drawn on request |
 //!
 //! Nothing is read from the file system, so no path reaches outside the page. An unknown hob is
 //! a 404 naming the known ones; a malformed id or `updates` a 400 saying why; another path a 404
@@ -26,6 +28,7 @@ use axum::Router;
 use serde::Serialize;
 
 use super::hub::{Hub, Point, Watch};
+use super::recorded::Recorded;
 
 const PAGE: &str = include_str!("page/index.html");
 const SCRIPT: &str = include_str!("page/view.js");
@@ -37,10 +40,10 @@ pub const MIN_EVENT_INTERVAL: Duration = Duration::from_millis(100);
 /// A viewer may ask to stop after at most this many updates (`?updates=N`).
 const MAX_UPDATES: u64 = 1_000_000;
 
-/// What the view's handlers share.
+/// What the view's handlers share: the live hobs, or a recorded one.
 #[derive(Clone)]
 pub struct ViewState {
-    pub hub: Arc<Hub>,
+    pub source: Source,
     /// Fires when the view stops: the event streams end, so the server can.
     pub stopping: tokio::sync::watch::Receiver<bool>,
 }
@@ -52,6 +55,8 @@ pub fn router(state: ViewState) -> Router {
         .route("/view.js", get(script))
         .route("/api/hobs", get(hobs))
         .route("/api/hobs/{id}/events", get(events))
+        .route("/api/recording", get(recording))
+        .route("/api/recording/section/{step}", get(recording_section))
         .fallback(not_found)
         .with_state(state)
 }
@@ -68,7 +73,8 @@ async fn not_found(uri: Uri) -> Response {
     problem(
         StatusCode::NOT_FOUND,
         format!(
-            "no such page: {}; the view serves /, /view.js, /api/hobs and /api/hobs/{{id}}/events",
+            "no such page: {}; the view serves /, /view.js, /api/hobs, /api/hobs/{{id}}/events, /api/recording and \
+             /api/recording/section/{{step}}",
             uri.path()
         ),
     )
@@ -94,7 +100,26 @@ struct HobRow {
 }
 
 async fn hobs(State(state): State<ViewState>) -> Response {
-    let rows = state.hub.read_all(|(id, hob)| {
+    let hub = match &state.source {
+        Source::Live(hub) => hub,
+        Source::Recorded(r) => {
+            let (point, latest) = r.last().unzip();
+            let text = |topic: &str, field: &str| {
+                let raw = latest?.get(topic)?;
+                let value: serde_json::Value = serde_json::from_str(raw).ok()?;
+                value.get(field)?.as_str().map(str::to_string)
+            };
+            let row = HobRow {
+                hob: r.hob.clone(),
+                health: Some("recorded".into()),
+                time_s: point.map(|p| p.time_s),
+                core_c: point.map(|p| p.core_c),
+                state: text("doneness", "state"),
+            };
+            return axum::Json(vec![row]).into_response();
+        }
+    };
+    let rows = hub.read_all(|(id, hob)| {
         let last = hob.series.last();
         HobRow {
             hob: id.clone(),
@@ -105,6 +130,52 @@ async fn hobs(State(state): State<ViewState>) -> Response {
         }
     });
     axum::Json(rows).into_response()
+}
+
+/// Where the view's hobs come from.
+#[derive(Clone)]
+pub enum Source {
+    /// The twins' topics on Zenoh.
+    Live(Arc<Hub>),
+    /// A recorded session, replayed ([`Recorded`]).
+    Recorded(Arc<Recorded>),
+}
+
+async fn recording(State(state): State<ViewState>) -> Response {
+    match &state.source {
+        Source::Recorded(r) => ([(header::CONTENT_TYPE, "application/json")], r.timeline_json()).into_response(),
+        Source::Live(_) => problem(
+            StatusCode::NOT_FOUND,
+            "this view is live: there is no recording (hobtwin view FILE.mcap plays one)".into(),
+        ),
+    }
+}
+
+async fn recording_section(State(state): State<ViewState>, Path(step): Path<String>) -> Response {
+    let Source::Recorded(r) = &state.source else {
+        return problem(StatusCode::NOT_FOUND, "this view is live: there is no recording".into());
+    };
+    let Ok(k) = step.parse::<usize>() else {
+        return problem(
+            StatusCode::BAD_REQUEST,
+            format!("a step is a whole number from 0 (got '{step}')"),
+        );
+    };
+    let recorded = r.clone();
+    // Drawing takes a millisecond or two: off the executor's threads.
+    let drawn = tokio::task::spawn_blocking(move || recorded.section_json(k)).await;
+    match drawn {
+        Ok(Some(json)) => ([(header::CONTENT_TYPE, "application/json")], json).into_response(),
+        Ok(None) => problem(
+            StatusCode::NOT_FOUND,
+            format!(
+                "no step {k}: the recording has {} steps (0 to {})",
+                r.len(),
+                r.len().saturating_sub(1)
+            ),
+        ),
+        Err(e) => problem(StatusCode::INTERNAL_SERVER_ERROR, format!("drawing step {k}: {e}")),
+    }
 }
 
 /// Hob ids are one key-expression chunk: none of these.
@@ -141,10 +212,22 @@ async fn events(
         Ok(n) => n,
         Err(reason) => return problem(StatusCode::BAD_REQUEST, reason),
     };
-    let watch = match state.hub.watch(&id).await {
+    let hub = match &state.source {
+        Source::Live(hub) => hub.clone(),
+        Source::Recorded(r) => {
+            return problem(
+                StatusCode::NOT_FOUND,
+                format!(
+                    "this view plays the recording {} (hob '{}'), not live hobs: its steps are at /api/recording",
+                    r.source, r.hob
+                ),
+            )
+        }
+    };
+    let watch = match hub.watch(&id).await {
         Ok(Some(watch)) => watch,
         Ok(None) => {
-            let known = state.hub.known();
+            let known = hub.known();
             let listed = if known.is_empty() {
                 "none yet".to_string()
             } else {
@@ -159,8 +242,8 @@ async fn events(
     };
     let viewer = Viewer {
         id,
-        hub: state.hub.clone(),
-        changes: state.hub.changes(),
+        changes: hub.changes(),
+        hub,
         stopping: state.stopping.clone(),
         sent: None,
         left: updates,
@@ -199,13 +282,8 @@ fn event_json(id: &str, points: &[Point], latest: &BTreeMap<&str, Arc<str>>, sec
     let points = serde_json::to_string(points).unwrap_or_else(|_| "[]".into());
     let section = section.unwrap_or("null");
     let hob = serde_json::to_string(id).unwrap_or_default();
-    // The payloads as published (JSON objects; a topic name is a plain word).
-    let latest = latest
-        .iter()
-        .map(|(topic, raw)| format!(r#""{topic}":{raw}"#))
-        .collect::<Vec<_>>()
-        .join(",");
-    format!(r#"{{"hob":{hob},"points":{points},"latest":{{{latest}}},"section":{section}}}"#)
+    let latest = super::hub::latest_json(latest);
+    format!(r#"{{"hob":{hob},"points":{points},"latest":{latest},"section":{section}}}"#)
 }
 
 impl Viewer {

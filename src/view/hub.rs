@@ -267,6 +267,16 @@ impl HobView {
     }
 }
 
+/// The payloads by topic as one JSON object: each as published (JSON already; a topic name is a
+/// plain word).
+pub fn latest_json(latest: &BTreeMap<&str, Arc<str>>) -> String {
+    let fields: Vec<String> = latest
+        .iter()
+        .map(|(topic, raw)| format!(r#""{topic}":{raw}"#))
+        .collect();
+    format!("{{{}}}", fields.join(","))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

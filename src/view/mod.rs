@@ -5,10 +5,13 @@
 //! The view is a Zenoh client like any other ([`hub`]): it subscribes to the twins' outputs, and
 //! to a hob's `twin/{id}/section` only while a browser watches that hob, so that a twin draws its
 //! section only then ([`crate::twin::section`]). The page and its script are compiled into the
-//! binary ([`http`]): no CDN, no files, works offline.
+//! binary ([`http`]): no CDN, no files, works offline. A recorded session is shown the same way
+//! ([`recorded`]): its inputs replayed through the hob's driver, played back on the page.
 
+pub mod foxglove;
 pub mod http;
 pub mod hub;
+pub mod recorded;
 
 use std::net::SocketAddr;
 use std::sync::Arc;
@@ -34,7 +37,6 @@ pub enum ViewError {
 pub struct View {
     /// Where the page is, e.g. `http://127.0.0.1:8123/`.
     pub url: String,
-    pub hub: Arc<hub::Hub>,
     stop: tokio::sync::watch::Sender<bool>,
     task: tokio::task::JoinHandle<std::io::Result<()>>,
 }
@@ -42,24 +44,38 @@ pub struct View {
 /// Starts the view of the twins under `prefix` on `session`, serving HTTP on `addr`
 /// (`host:port`; port 0 picks a free one).
 pub async fn start(session: &Session, prefix: &str, addr: &str) -> Result<View, ViewError> {
+    let listener = bind(addr).await?;
+    let hub = hub::Hub::start(session, prefix).await?;
+    serve_on(listener, addr, http::Source::Live(hub))
+}
+
+/// Starts the view of a recorded session on `addr`.
+pub async fn start_recorded(recorded: recorded::Recorded, addr: &str) -> Result<View, ViewError> {
+    let listener = bind(addr).await?;
+    serve_on(listener, addr, http::Source::Recorded(Arc::new(recorded)))
+}
+
+async fn bind(addr: &str) -> Result<tokio::net::TcpListener, ViewError> {
     let socket: SocketAddr = addr.parse().map_err(|e| ViewError::Address {
         addr: addr.to_string(),
         reason: format!("{e} (expected host:port, e.g. 127.0.0.1:8123)"),
     })?;
-    let listener = tokio::net::TcpListener::bind(socket)
+    tokio::net::TcpListener::bind(socket)
         .await
         .map_err(|cause| ViewError::Io {
             addr: addr.to_string(),
             cause,
-        })?;
+        })
+}
+
+fn serve_on(listener: tokio::net::TcpListener, addr: &str, source: http::Source) -> Result<View, ViewError> {
     let bound = listener.local_addr().map_err(|cause| ViewError::Io {
         addr: addr.to_string(),
         cause,
     })?;
-    let hub = hub::Hub::start(session, prefix).await?;
     let (stop, stopping) = tokio::sync::watch::channel(false);
     let app = http::router(http::ViewState {
-        hub: hub.clone(),
+        source,
         stopping: stopping.clone(),
     });
     let mut until = stopping;
@@ -78,7 +94,6 @@ pub async fn start(session: &Session, prefix: &str, addr: &str) -> Result<View, 
     };
     Ok(View {
         url: format!("http://{shown}/"),
-        hub,
         stop,
         task,
     })

@@ -363,14 +363,16 @@ async fn a_burst_of_ten_thousand_messages_in_one_second_is_absorbed() {
     b.close().await.unwrap();
 }
 
-/// Goal: a hob whose clock races ahead: 10,000 samples in a fraction of a second, a second of the
-/// hob's time apart (almost three hours). Its inputs are taken for half a period per step, the
-/// rest wait in order (`queued_inputs` on its status) and none is refused; the hob cooking beside
-/// it loses no step and no real time.
+/// Goal: a hob whose clock races ahead: 4,000 samples in a fraction of a second, a second of the
+/// hob's time apart (67 minutes). Its inputs are taken for half a period per step, the rest wait
+/// in order (`queued_inputs` on its status) and none is refused; the hob cooking beside it loses
+/// no step and no real time. (Not three hours, as before: a burger fried past 70 minutes makes
+/// its shrinkage solve fail, and a failed solve's continuation costs up to 1.1 s, more than any
+/// share of a period can hold; docs/stability.md, "Service faults".)
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_hob_whose_clock_races_ahead_waits_its_turn_and_stalls_no_one() {
     let _serial = SERIAL.lock().await;
-    const BURST: usize = 10_000;
+    const BURST: usize = 4_000;
     let (a, b) = session_pair().await;
     let prefix = "t-race/";
     let statuses = collect(&b, format!("{prefix}twin/*/status")).await;

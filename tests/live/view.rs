@@ -186,3 +186,62 @@ async fn the_view_serves_the_page_the_hobs_and_a_hobs_events() {
     stop.send(()).unwrap();
     service.await.unwrap().unwrap();
 }
+
+/// Goal: a recorded session plays on the page with the live twin's numbers — its steps replayed
+/// through the hob's driver give the payloads `simulate --replay` gives, each step's section is
+/// drawn on request, and the HTTP side answers for the recording (and refuses live requests).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_recorded_session_is_replayed_for_the_page_with_simulate_replays_numbers() {
+    use hobtwin::live::driver::{DriverContext, LateForecasts};
+    use hobtwin::view::recorded::Recorded;
+    let recording = hobtwin::sessions::recording::read_recording(&common::sample_session("burger-f2.mcap")).unwrap();
+    let context = DriverContext {
+        scenes: Arc::new(hobtwin::scene::Scene::load_dir(std::path::Path::new("twin-config")).unwrap()),
+        default_scene: "burger-f2".into(),
+        input: Default::default(),
+        step_s: 1.0,
+        models: Default::default(),
+        forecast_interval_s: Some(0.0),
+        forecasts: None,
+        late_forecasts: LateForecasts::Wait,
+    };
+    let recorded = Recorded::replay(&recording, "burger-f2", "", "burger-f2.mcap", &context, |_| {});
+    let offline = hobtwin::studies::simulate::simulate_replay(&recording, "burger-f2", "", &context, |_| {});
+    let placed: Vec<_> = offline.steps.iter().filter(|(_, s)| s.outputs.placed).collect();
+    assert_eq!(recorded.len(), placed.len());
+    assert!(recorded.len() >= 600, "{} steps", recorded.len());
+    let timeline: serde_json::Value = serde_json::from_str(&recorded.timeline_json()).unwrap();
+    let frames = timeline["frames"].as_array().unwrap();
+    for k in [0, recorded.len() / 2, recorded.len() - 1] {
+        let published = hobtwin::live::service::prediction_payloads(&placed[k].1);
+        let (_, core) = published.iter().find(|(t, _)| *t == "core_temperature").unwrap();
+        let core: serde_json::Value = serde_json::from_slice(core).unwrap();
+        assert_eq!(frames[k]["latest"]["core_temperature"], core, "step {k}");
+        assert_eq!(frames[k]["point"]["core_c"], core["core_c"]);
+    }
+    let section: Section = serde_json::from_str(&recorded.section_json(300).unwrap()).unwrap();
+    assert_eq!(section.time_s, frames[300]["point"]["time_s"].as_f64().unwrap());
+    assert_eq!(section.width_px, DEFAULT_WIDTH_PX);
+    assert!(section.water_min_kg_m3 < section.water_max_kg_m3);
+    assert!(recorded.section_json(recorded.len()).is_none());
+
+    let view = hobtwin::view::start_recorded(recorded, "127.0.0.1:0").await.unwrap();
+    let addr = view.url.trim_start_matches("http://").trim_end_matches('/').to_string();
+    let (status, body) = get(&addr, "/api/recording").await;
+    assert_eq!(status, 200);
+    assert_eq!(
+        serde_json::from_str::<serde_json::Value>(&body).unwrap()["hob"],
+        "burger-f2"
+    );
+    let (status, body) = get(&addr, "/api/recording/section/12").await;
+    assert!(status == 200 && body.contains("\"width_px\":240"), "{status}");
+    let (status, body) = get(&addr, "/api/recording/section/100000").await;
+    assert!(status == 404 && body.contains("no step 100000"), "{status} {body}");
+    let (status, body) = get(&addr, "/api/recording/section/-1").await;
+    assert!(status == 400 && body.contains("whole number"), "{status} {body}");
+    let (status, body) = get(&addr, "/api/hobs").await;
+    assert!(status == 200 && body.contains("\"health\":\"recorded\""), "{body}");
+    let (status, body) = get(&addr, "/api/hobs/burger-f2/events").await;
+    assert!(status == 404 && body.contains("plays the recording"), "{status} {body}");
+    view.stop().await.unwrap();
+}

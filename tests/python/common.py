@@ -50,3 +50,12 @@ def stop(serve, emulate=None, session=None):
     stderr = serve.stderr.read()
     assert code == 0, f"serve exited with {code}: {stderr}"
     assert "stopped:" in stderr, stderr
+
+
+def start_emulate(binary, endpoint, hob, prefix, speed):
+    """`hobtwin emulate` of hob `hob` as a peer connected to `endpoint`."""
+    return subprocess.Popen(
+        [binary, "emulate", "--hob", hob, "--mode", "peer", "--connect", endpoint,
+         "--speed", str(speed), "--prefix", prefix],
+        stderr=subprocess.PIPE, text=True,
+    )

@@ -14,7 +14,7 @@ import threading
 import time
 
 
-from common import free_port, peer_session, stop, wait_for
+from common import free_port, peer_session, start_emulate, stop, wait_for
 
 PREFIX = "pyclient/"
 HOB = "pyhob"
@@ -59,12 +59,7 @@ def main():
                 values = received.get(topic, [])
                 return values[-1] if values else None
 
-        emulate = subprocess.Popen(
-            [binary, "emulate", "--hob", HOB, "--mode", "peer", "--connect", endpoint,
-             "--speed", "60", "--prefix", PREFIX],
-            stderr=subprocess.PIPE,
-            text=True,
-        )
+        emulate = start_emulate(binary, endpoint, HOB, PREFIX, 60)
         # The burger is placed after the 110 s preheat and cooks; wait for a minute of cooking.
         wait_for(lambda: (latest("core_temperature") or {}).get("time_s", 0) > 60, "a minute of cooking")
         core = latest("core_temperature")

@@ -13,6 +13,7 @@ reads and one that vanishes, while the twin keeps stepping.
 import json
 import re
 import shutil
+import signal
 import socket
 import subprocess
 import sys
@@ -23,7 +24,7 @@ import urllib.error
 import urllib.request
 
 
-from common import free_port, peer_session, stop, wait_for
+from common import free_port, peer_session, start_emulate, stop, wait_for
 from PIL import Image
 
 PREFIX = "pypage/"
@@ -73,6 +74,32 @@ def http_get(url):
         return e.code, e.read().decode()
 
 
+def check_recorded_view(binary):
+    """`hobtwin view` of a sample session: the page plays the recording from 200 s at 60x for 20
+    steps, each with the section of the step it shows."""
+    http = f"127.0.0.1:{free_port()}"
+    view = subprocess.Popen(
+        [binary, "view", "replay/burger-f2.mcap", "--http", http, "--forecast-interval", "60"],
+        stderr=subprocess.PIPE, text=True,
+    )
+    try:
+        line = view.stderr.readline()
+        while line and "open http" not in line:
+            line = view.stderr.readline()
+        assert "660 steps" in line, line
+        data = body_data(headless(f"http://{http}/?updates=20&speed=60&at=200", "--dump-dom"))
+        assert data.get("mode") == "recording" and int(data["frames"]) == 660, data
+        assert data.get("done") == "true" and int(data["updates"]) == 20, data
+        assert 200 <= float(data["time-last"]) <= 320, data
+        assert data["section-time"] == data["time-last"], f"the section of another step: {data}"
+        assert float(data["core-last"]) > float(data["core-first"]) + 10.0, data
+    finally:
+        view.send_signal(signal.SIGINT)
+        code = view.wait(timeout=20)
+    assert code == 0, f"view exited with {code}: {view.stderr.read()}"
+    return f"the recorded view played 20 steps to {float(data['time-last']):.0f} s with their sections"
+
+
 def main():
     binary = sys.argv[1] if len(sys.argv) > 1 else "target/release/hobtwin"
     screenshot = sys.argv[2] if len(sys.argv) > 2 else "target/live-view.png"
@@ -104,11 +131,7 @@ def main():
             session.declare_subscriber(f"{PREFIX}twin/{HOB}/core_temperature", on_core),
             session.declare_subscriber(f"{PREFIX}twin/{HOB}/section", on_section),
         ]
-        emulate = subprocess.Popen(
-            [binary, "emulate", "--hob", HOB, "--mode", "peer", "--connect", endpoint,
-             "--speed", "20", "--prefix", PREFIX],
-            stderr=subprocess.PIPE, text=True,
-        )
+        emulate = start_emulate(binary, endpoint, HOB, PREFIX, 20)
         latest_time = lambda: max(cores) if cores else 0.0
         # Two minutes into the cook the core is rising.
         wait_for(lambda: latest_time() > 120, "two minutes of cooking")
@@ -177,11 +200,12 @@ def main():
 
         for s in subscribers:
             s.undeclare()
+        recorded = check_recorded_view(binary)
         print(f"page: {data['updates']} updates, core {first:.1f} -> {last:.1f} C on the page, "
               f"scale {data['scale-min']}..{data['scale-max']} C = the section's "
               f"{drawn['width_px']}x{drawn['height_px']} pixels; screenshot {screenshot}: "
               f"{share:.0%} drawn, {colours} colours; bad requests refused; the twin stepped "
-              f"{stepped:.0f} s in {waited:.1f} s with a stalled and three vanished clients")
+              f"{stepped:.0f} s in {waited:.1f} s with a stalled and three vanished clients; {recorded}")
     finally:
         stop(serve, emulate, session)
 

@@ -392,7 +392,14 @@ fn a_pan_thermocouple_that_jumps_rattles_drops_out_sticks_and_spikes() {
     for name in ["burger-f2.toml", "gel-f2.toml"] {
         let mut twin = measured(name);
         stress(&format!("{name}: 200 °C steps"), &mut twin, 660.0, |t| {
-            (1.0, pan(if (t / 60.0) as usize % 2 == 0 { 220.0 } else { 20.0 }))
+            (
+                1.0,
+                pan(if ((t / 60.0) as usize).is_multiple_of(2) {
+                    220.0
+                } else {
+                    20.0
+                }),
+            )
         });
         let mut seed = 7u64;
         let mut twin = measured(name);

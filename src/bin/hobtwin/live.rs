@@ -211,6 +211,10 @@ pub struct ServeArgs {
     /// Serve the web view on this address (host:port, e.g. 127.0.0.1:8123; port 0: a free one).
     #[arg(long)]
     http: Option<String>,
+    /// Serve the Foxglove WebSocket protocol on this address (host:port, e.g. 127.0.0.1:8765):
+    /// the topics as JSON channels with their schemas, each hob's section as an image.
+    #[arg(long)]
+    foxglove: Option<String>,
     /// Doneness forecasts every this many seconds of a hob's time (default: each scene's
     /// `doneness.forecast_interval_s`, 5 s; about 0.3 s of one core each); 0: none.
     #[arg(long)]
@@ -285,9 +289,19 @@ pub async fn serve(args: ServeArgs) -> Result<()> {
         Some(addr) => start_view(&session, &prefix, addr, None, false).await?,
         None => None,
     };
+    let foxglove = match &args.foxglove {
+        Some(addr) => Some(hobtwin::view::foxglove::start(&session, &prefix, addr).await?),
+        None => None,
+    };
+    if let Some(server) = &foxglove {
+        eprintln!("foxglove: open a Foxglove WebSocket connection to {}", server.url);
+    }
     let report = service::run(&session, config, Box::pin(shutdown_signal())).await;
     if let Some(web) = web {
         web.stop().await?;
+    }
+    if let Some(server) = foxglove {
+        server.stop().await;
     }
     if let Some((stop, task)) = recorder {
         let _ = stop.send(());

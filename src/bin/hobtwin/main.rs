@@ -46,6 +46,9 @@ enum Command {
     Record(sessions::RecordArgs),
     /// Play a recorded session (MCAP) onto Zenoh in log-time order, paced on the wall clock.
     Replay(sessions::ReplayArgs),
+    /// Show a recorded session (MCAP) on the web page, with a time slider, play/pause and speed:
+    /// the hob's inputs replayed through its twin, as `simulate --replay` does.
+    View(sessions::ViewArgs),
     /// Simulate a scene offline: preheat, place the product, cook for the scene's duration; or,
     /// with --replay, run the twin on a recorded session's inputs as fast as it computes.
     Simulate(simulate::SimulateArgs),
@@ -107,6 +110,7 @@ fn run(command: Command) -> Result<()> {
         Command::Router { listen } => runtime()?.block_on(live::router(listen)),
         Command::Record(args) => runtime()?.block_on(sessions::record(args)),
         Command::Replay(args) => runtime()?.block_on(sessions::replay(args)),
+        Command::View(args) => runtime()?.block_on(sessions::view(args)),
         Command::Simulate(args) => simulate::simulate(args),
         Command::Calibrate(args) => simulate::calibrate(args),
         Command::Bench(args) => bench::bench(args),

@@ -173,3 +173,78 @@ pub async fn replay(args: ReplayArgs) -> Result<()> {
     );
     Ok(())
 }
+
+#[derive(clap::Args)]
+pub struct ViewArgs {
+    /// The recorded session (MCAP).
+    file: PathBuf,
+    /// The hob to show (required when the file holds several).
+    #[arg(long)]
+    hob: Option<String>,
+    /// Serve the page on this address (host:port; port 0: a free one).
+    #[arg(long, default_value = "127.0.0.1:8123")]
+    http: String,
+    /// Topic prefix of the recording (as `--prefix` when it was recorded).
+    #[arg(long, default_value = "")]
+    prefix: String,
+    /// Directory of product scenes, by name; a `placed` event names one.
+    #[arg(long, default_value = "twin-config")]
+    scene_dir: PathBuf,
+    /// The scene of a `placed` event that names none.
+    #[arg(long, default_value = "burger-f2")]
+    default_scene: String,
+    /// Doneness forecasts every this many seconds of cooking in the replay (each takes about
+    /// 0.3–0.6 s here); 0: none.
+    #[arg(long, default_value_t = 60.0)]
+    forecast_interval: f64,
+}
+
+/// `hobtwin view FILE.mcap`: the recorded hob replayed through its twin (as `simulate --replay`),
+/// then the page that plays it back, until Ctrl-C.
+pub async fn view(args: ViewArgs) -> Result<()> {
+    use hobtwin::live::driver::{DriverContext, InputChoice, LateForecasts};
+    let recording = read_recording(&args.file)?;
+    let hob = recording.pick_hob(args.hob.as_deref())?;
+    let scenes = hobtwin::scene::Scene::load_dir(&args.scene_dir)?;
+    anyhow::ensure!(
+        scenes.contains_key(&args.default_scene),
+        "--default-scene '{}' is not in {}",
+        args.default_scene,
+        args.scene_dir.display()
+    );
+    let context = DriverContext {
+        scenes: std::sync::Arc::new(scenes),
+        default_scene: args.default_scene.clone(),
+        input: InputChoice::Auto,
+        step_s: 1.0,
+        models: Default::default(),
+        forecast_interval_s: Some(args.forecast_interval),
+        forecasts: None,
+        late_forecasts: LateForecasts::Wait,
+    };
+    let source = args.file.display().to_string();
+    let recorded = tokio::task::block_in_place(|| {
+        hobtwin::view::recorded::Recorded::replay(
+            &recording,
+            &hob,
+            &args.prefix,
+            &source,
+            &context,
+            crate::progress(format!("replaying hob {hob}")),
+        )
+    });
+    crate::end_progress();
+    anyhow::ensure!(
+        !recorded.is_empty(),
+        "{}: hob '{hob}' has no steps of a placed product to show",
+        args.file.display()
+    );
+    let (steps, duration_s) = (recorded.len(), recorded.duration_s());
+    let view = hobtwin::view::start_recorded(recorded, &args.http).await?;
+    eprintln!(
+        "view: {source}, hob {hob}, {steps} steps over {duration_s:.0} s; open {} in a browser; Ctrl-C to stop",
+        view.url
+    );
+    shutdown_signal().await;
+    Ok(view.stop().await?)
+}

@@ -25,6 +25,8 @@ use crate::twin::{Inputs, Model, Outputs, Twin};
 
 mod column_engine;
 use column_engine::ColumnEngine;
+mod replay;
+pub use replay::{replay_hob, ReplayTally};
 
 /// A sample more than this after the twin's time is refused (s): a hob's clock does not jump,
 /// and catching up an hour would stall every twin of the service. A `reset` event restarts.

@@ -2,7 +2,7 @@
 // process as Server-Sent Events (api/hobs/{id}/events), and the list of hobs (api/hobs).
 //
 // ?hob=ID opens a hob (default: the first one seen); ?updates=N closes the stream after N
-// updates (the headless test). What is on the screen is also on <body> as data attributes, so a
+// updates (the headless test). For a recording (api/recording answers) the page plays its steps. What is on the screen is also on <body> as data attributes, so a
 // test reads the DOM instead of pixels.
 "use strict";
 
@@ -227,7 +227,8 @@ function render() {
   const status = view.latest.status || {};
   const c = view.latest.core_temperature || {};
   $("hob-name").textContent = `hob ${hob}`;
-  $("hob-meta").textContent = `${status.scene || ""} · ${status.health || "–"} · ${clock(c.time_s)} since placement`;
+  const health = document.body.dataset.mode === "recording" ? "recorded session" : status.health || "–";
+  $("hob-meta").textContent = [status.scene, health, `${clock(c.time_s)} since placement`].filter(Boolean).join(" · ");
   renderSection();
   renderChart();
   renderCards();
@@ -284,9 +285,95 @@ function connect() {
   };
 }
 
+// A recorded session (hobtwin view FILE.mcap): its steps played back here, with a slider,
+// play/pause and speed (?speed=S, ?at=SECONDS, ?paused); each step's section fetched as shown.
+function playRecording(timeline) {
+  const frames = timeline.frames;
+  const d = document.body.dataset;
+  hob = timeline.hob;
+  d.mode = "recording";
+  d.frames = String(frames.length);
+  $("player").hidden = false;
+  const lastFrame = frames[frames.length - 1];
+  renderHobs([{ hob, health: "recorded", core_c: lastFrame.point.core_c, state: (lastFrame.latest.doneness || {}).state }]);
+  const seek = $("seek");
+  seek.max = String(frames.length - 1);
+  let speed = Number(params.get("speed") || 10);
+  $("speed").value = String(speed);
+  let playing = !params.has("paused");
+  const at = Number(params.get("at") || 0);
+  let k = Math.max(0, frames.findIndex((f) => f.point.time_s >= at));
+  let t = frames[k].point.time_s;
+  let drawnFor = -1, loading = false;
+  const button = () => { $("play").textContent = playing ? "Pause" : "Play"; };
+  const fetchSection = async () => {
+    if (loading || drawnFor === k) return;
+    loading = true;
+    const want = k;
+    try {
+      const answer = await fetch(`api/recording/section/${want}`);
+      if (answer.ok) {
+        view.section = await answer.json();
+        drawnFor = want;
+        renderSection();
+      }
+    } finally {
+      loading = false;
+    }
+    if (drawnFor !== k) fetchSection();
+  };
+  const show = (i) => {
+    k = i;
+    seek.value = String(i);
+    view.points = frames.slice(0, i + 1).map((f) => f.point);
+    view.latest = frames[i].latest;
+    view.updates += 1;
+    render();
+    $("clock").textContent = `${clock(frames[i].point.time_s)} / ${clock(lastFrame.point.time_s)}`;
+    d.frame = String(i);
+    fetchSection();
+    if ((stopAfter && view.updates >= stopAfter) || i === frames.length - 1) {
+      playing = stopAfter ? false : playing && i < frames.length - 1;
+      d.done = "true";
+      button();
+    }
+  };
+  $("play").onclick = () => {
+    if (!playing && k === frames.length - 1) {
+      k = 0;
+      t = frames[0].point.time_s;
+    }
+    playing = !playing;
+    button();
+  };
+  seek.oninput = () => {
+    t = frames[Number(seek.value)].point.time_s;
+    show(Number(seek.value));
+  };
+  $("speed").onchange = () => { speed = Number($("speed").value); };
+  setInterval(() => {
+    if (!playing) return;
+    t += speed * 0.1;
+    let i = k;
+    while (i + 1 < frames.length && frames[i + 1].point.time_s <= t) i++;
+    if (i !== k) show(i);
+    if (k === frames.length - 1) {
+      playing = false;
+      button();
+    }
+  }, 100);
+  button();
+  show(k);
+}
+
 async function main() {
   drawScale($("t-scale"), HEAT_RGB);
   drawScale($("w-scale"), WATER_RGB);
+  const recorded = await fetch("api/recording").catch(() => null);
+  if (recorded && recorded.ok) {
+    playRecording(await recorded.json());
+    return;
+  }
   for (;;) {
     let rows = [];
     try {
