@@ -105,6 +105,32 @@ pub struct Section {
     pub water_max_kg_m3: Option<f64>,
 }
 
+/// The colour map of the section's images, low to high (the page's, `src/view/page/view.js`):
+/// perceptually ordered, dark to light, so an image's pixels can be read back to their values.
+pub const HEAT_STOPS: [[u8; 3]; 10] = [
+    [0x00, 0x00, 0x04],
+    [0x1b, 0x0c, 0x41],
+    [0x4a, 0x0c, 0x6b],
+    [0x78, 0x1c, 0x6d],
+    [0xa5, 0x2c, 0x60],
+    [0xcf, 0x44, 0x46],
+    [0xed, 0x69, 0x25],
+    [0xfb, 0x9b, 0x06],
+    [0xf7, 0xd1, 0x3d],
+    [0xfc, 0xff, 0xa4],
+];
+/// The colour of pixels with neither product nor pan.
+pub const OUTSIDE_RGB: [u8; 3] = [0xee, 0xf1, 0xf5];
+
+/// The colour of a fraction `f` of the scale, interpolated linearly between [`HEAT_STOPS`].
+pub fn heat_colour(f: f64) -> [u8; 3] {
+    let x = f.clamp(0.0, 1.0) * (HEAT_STOPS.len() - 1) as f64;
+    let k = (x.floor() as usize).min(HEAT_STOPS.len() - 2);
+    let t = x - k as f64;
+    let (a, b) = (HEAT_STOPS[k], HEAT_STOPS[k + 1]);
+    std::array::from_fn(|c| (a[c] as f64 + t * (b[c] as f64 - a[c] as f64)).round() as u8)
+}
+
 /// What is drawn: the mesh's elements and, per node, its current position (m), temperature (°C)
 /// and water concentration (kg/m³, NaN where there is none).
 pub struct Fields<'a> {
@@ -178,6 +204,22 @@ impl Section {
             water_min_kg_m3,
             water_max_kg_m3,
         }
+    }
+}
+
+impl Section {
+    /// The temperature image in rgb8, rows from the top: each pixel coloured by [`heat_colour`]
+    /// over the image's own range, [`OUTSIDE_RGB`] where there is nothing.
+    pub fn temperature_rgb8(&self) -> Vec<u8> {
+        let (lo, hi) = (
+            self.temperature_min_c.unwrap_or(0.0),
+            self.temperature_max_c.unwrap_or(1.0),
+        );
+        let span = if hi > lo { hi - lo } else { 1.0 };
+        self.temperature_c
+            .iter()
+            .flat_map(|v| v.map_or(OUTSIDE_RGB, |t| heat_colour((t as f64 - lo) / span)))
+            .collect()
     }
 }
 
@@ -373,6 +415,38 @@ mod tests {
             (None, None),
             "no water anywhere"
         );
+    }
+
+    #[test]
+    fn the_colour_map_runs_dark_to_light_and_the_image_colours_the_pixels_range() {
+        assert_eq!(heat_colour(0.0), HEAT_STOPS[0]);
+        assert_eq!(heat_colour(1.0), HEAT_STOPS[9]);
+        assert_eq!(heat_colour(-3.0), HEAT_STOPS[0]);
+        let luminance = |c: [u8; 3]| 0.299 * c[0] as f64 + 0.587 * c[1] as f64 + 0.114 * c[2] as f64;
+        let samples: Vec<f64> = (0..=100).map(|k| luminance(heat_colour(k as f64 / 100.0))).collect();
+        assert!(samples.windows(2).all(|w| w[1] >= w[0] - 1.0), "{samples:?}");
+        let (elements, body, positions) = two_elements();
+        let temperature: Vec<f64> = positions.iter().map(|p| 20.0 + 4000.0 * p[1]).collect();
+        let section = draw(
+            &elements,
+            &body,
+            &positions,
+            &temperature,
+            &[f64::NAN; 18],
+            &grid(),
+            0.0,
+        );
+        let rgb = section.temperature_rgb8();
+        assert_eq!(rgb.len(), 3 * section.temperature_c.len());
+        for (pixel, value) in rgb.chunks(3).zip(&section.temperature_c) {
+            match value {
+                None => assert_eq!(pixel, OUTSIDE_RGB),
+                Some(t) if Some((*t as f64 * 100.0).round() / 100.0) == section.temperature_min_c => {
+                    assert_eq!(pixel, HEAT_STOPS[0])
+                }
+                _ => {}
+            }
+        }
     }
 
     #[test]

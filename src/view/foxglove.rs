@@ -25,42 +25,9 @@ use crate::live::LiveError;
 use crate::sessions::recording::{now_ns, schema_for};
 use crate::twin::section::Section;
 
-/// The colour map of the images, low to high: the page's (`page/view.js`, `HEAT`).
-const HEAT: [[u8; 3]; 10] = [
-    [0x00, 0x00, 0x04],
-    [0x1b, 0x0c, 0x41],
-    [0x4a, 0x0c, 0x6b],
-    [0x78, 0x1c, 0x6d],
-    [0xa5, 0x2c, 0x60],
-    [0xcf, 0x44, 0x46],
-    [0xed, 0x69, 0x25],
-    [0xfb, 0x9b, 0x06],
-    [0xf7, 0xd1, 0x3d],
-    [0xfc, 0xff, 0xa4],
-];
-/// Pixels with neither product nor pan.
-const BACKGROUND: [u8; 3] = [0xee, 0xf1, 0xf5];
-
-/// The colour of a fraction `f` of the scale, interpolated between [`HEAT`]'s stops.
-pub fn heat_colour(f: f64) -> [u8; 3] {
-    let x = f.clamp(0.0, 1.0) * (HEAT.len() - 1) as f64;
-    let k = (x.floor() as usize).min(HEAT.len() - 2);
-    let t = x - k as f64;
-    std::array::from_fn(|c| (HEAT[k][c] as f64 + t * (HEAT[k + 1][c] as f64 - HEAT[k][c] as f64)).round() as u8)
-}
-
 /// The section's temperature as an rgb8 image, coloured over its published range.
 pub fn section_image(section: &Section, frame_id: &str) -> RawImage {
-    let (lo, hi) = (
-        section.temperature_min_c.unwrap_or(0.0),
-        section.temperature_max_c.unwrap_or(1.0),
-    );
-    let span = if hi > lo { hi - lo } else { 1.0 };
-    let data: Vec<u8> = section
-        .temperature_c
-        .iter()
-        .flat_map(|v| v.map_or(BACKGROUND, |t| heat_colour((t as f64 - lo) / span)))
-        .collect();
+    let data = section.temperature_rgb8();
     let (sec, nsec) = split_ns(now_ns());
     RawImage {
         timestamp: Some(Timestamp::new(sec, nsec)),
@@ -338,10 +305,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn the_image_colours_the_range_of_the_section_and_leaves_the_outside_blank() {
-        assert_eq!(heat_colour(0.0), HEAT[0]);
-        assert_eq!(heat_colour(1.0), HEAT[9]);
-        assert_eq!(heat_colour(-3.0), HEAT[0]);
+    fn the_image_is_the_sections_temperature_in_rgb8() {
         let section = Section {
             time_s: 1.0,
             width_px: 3,
@@ -359,6 +323,6 @@ mod tests {
         let image = section_image(&section, "hob/a");
         assert_eq!((image.width, image.height, image.step), (3, 1, 9));
         assert_eq!(image.encoding, "rgb8");
-        assert_eq!(&image.data[..], &[BACKGROUND, HEAT[0], HEAT[9]].concat()[..]);
+        assert_eq!(&image.data[..], &section.temperature_rgb8()[..]);
     }
 }

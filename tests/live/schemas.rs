@@ -128,7 +128,21 @@ fn every_payload_matches_its_schema() {
     // A section of the shipped burger as the twin draws it (nulls outside, numbers inside).
     let twin = hobtwin::twin::Twin::new(hobtwin::scene::Scene::load("twin-config/burger-f2.toml").unwrap()).unwrap();
     let grid = SectionGrid::for_mesh(&twin.model().mesh, 60);
-    check("section", &j(&Section::of(&twin, &grid)));
+    let section = Section::of(&twin, &grid);
+    check("section", &j(&section));
+    // The image a recording writes beside a section.
+    let recorded = hobtwin::sessions::recording::RecordedMessage {
+        topic: "twin/h1/section".into(),
+        log_time_ns: 1_500_000_000,
+        publish_time_ns: 1_500_000_000,
+        data: serde_json::to_vec(&section).unwrap(),
+    };
+    let image = hobtwin::sessions::recording::section_image(&recorded).unwrap();
+    assert_eq!(&*image.topic, "twin/h1/section/image");
+    let image: Value = serde_json::from_slice(&image.data).unwrap();
+    check("raw_image", &image);
+    assert_eq!(image["timestamp"], serde_json::json!({"sec": 1, "nsec": 500_000_000}));
+    assert_eq!(image["step"], 3 * section.width_px);
     for factor in [31.7, f64::NAN] {
         check(
             "status",

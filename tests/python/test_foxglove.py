@@ -88,6 +88,70 @@ async def foxglove_client(url, want_cores, want_images):
         return info, channels, cores, images
 
 
+# The colour map of the images (src/twin/section.rs, HEAT_STOPS), to read pixels back to values.
+HEAT = [(0x00, 0x00, 0x04), (0x1b, 0x0c, 0x41), (0x4a, 0x0c, 0x6b), (0x78, 0x1c, 0x6d), (0xa5, 0x2c, 0x60),
+        (0xcf, 0x44, 0x46), (0xed, 0x69, 0x25), (0xfb, 0x9b, 0x06), (0xf7, 0xd1, 0x3d), (0xfc, 0xff, 0xa4)]
+OUTSIDE = (0xee, 0xf1, 0xf5)
+
+
+def heat(f):
+    x = min(max(f, 0.0), 1.0) * (len(HEAT) - 1)
+    k = min(int(x), len(HEAT) - 2)
+    t = x - k
+    return tuple(round(HEAT[k][c] + t * (HEAT[k + 1][c] - HEAT[k][c])) for c in range(3))
+
+
+def check_recorded_images(binary, endpoint):
+    """`hobtwin record --section` of the running cook: the Python mcap reader finds each section's
+    image channel, and the image's pixels read back through the colour map agree with the recorded
+    field."""
+    import base64
+    import os
+    import tempfile
+    from mcap.reader import make_reader
+
+    out = os.path.join(tempfile.mkdtemp(), "sections.mcap")
+    record = subprocess.run(
+        [binary, "record", "--out", out, "--section", "--connect", endpoint, "--prefix", PREFIX,
+         "--duration", "4"],
+        capture_output=True, text=True, timeout=60,
+    )
+    assert record.returncode == 0, record.stderr
+    sections, images = {}, {}
+    with open(out, "rb") as f:
+        for schema, channel, message in make_reader(f).iter_messages():
+            if channel.topic == f"{PREFIX}twin/{HOB}/section":
+                assert schema.name == "hobtwin.section" and channel.message_encoding == "json"
+                sections[message.log_time] = json.loads(message.data)
+            elif channel.topic == f"{PREFIX}twin/{HOB}/section/image":
+                assert schema.name == "foxglove.RawImage" and schema.encoding == "jsonschema", schema.name
+                assert channel.message_encoding == "json"
+                images[message.log_time] = json.loads(message.data)
+    assert len(images) >= 10 and set(images) == set(sections), (len(images), len(sections))
+    palette = [heat(k / 1000) for k in range(1001)]
+    worst = 0.0
+    for t, image in images.items():
+        field = sections[t]
+        assert (image["width"], image["height"], image["encoding"]) == (field["width_px"], field["height_px"], "rgb8")
+        data = base64.b64decode(image["data"])
+        pixels = [tuple(data[i:i + 3]) for i in range(0, len(data), 3)]
+        values = field["temperature_c"]
+        assert len(pixels) == len(values)
+        drawn = [p for p in pixels if p != OUTSIDE]
+        assert len(drawn) == sum(v is not None for v in values), "drawn pixels differ from the field's"
+        lo, hi = field["temperature_min_c"], field["temperature_max_c"]
+        nearest = {}
+        for p in set(drawn):
+            nearest[p] = min(range(1001), key=lambda k: sum((a - b) ** 2 for a, b in zip(palette[k], p))) / 1000
+        read_back = sum(lo + nearest[p] * (hi - lo) for p in drawn) / len(drawn)
+        mean = sum(v for v in values if v is not None) / len(drawn)
+        worst = max(worst, abs(read_back - mean) / (hi - lo))
+        assert pixels[values.index(min(v for v in values if v is not None))] == HEAT[0]
+    assert worst < 0.01, f"the images' mean temperature read back is {worst:.1%} of the range off the field's"
+    return (f"record --section: {len(images)} images beside their sections, pixel mean within "
+            f"{worst:.2%} of the range of the field's mean")
+
+
 def main():
     binary = sys.argv[1] if len(sys.argv) > 1 else "target/release/hobtwin"
     endpoint = f"tcp/127.0.0.1:{free_port()}"
@@ -145,8 +209,10 @@ def main():
             assert len(fields[6]) == 3 * width * height
         for s in subscribers:
             s.undeclare()
+        recorded = check_recorded_images(binary, endpoint)
         print(f"foxglove client: {len(channels)} channels advertised with schemas; {len(fox_cores)} core "
-              f"temperatures equal to the Zenoh topic's; {len(images)} section images of {width}x{height} rgb8")
+              f"temperatures equal to the Zenoh topic's; {len(images)} section images of {width}x{height} rgb8; "
+              f"{recorded}")
     finally:
         stop(serve, emulate, session)
 

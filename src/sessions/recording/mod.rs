@@ -28,7 +28,7 @@ use serde::{Deserialize, Serialize};
 const PROFILE: &str = "";
 
 /// The payload schemas by the topic's last part (after `hob/{id}/` or `twin/{id}/`).
-pub const SCHEMAS: [(&str, &str, &str); 11] = [
+pub const SCHEMAS: [(&str, &str, &str); 12] = [
     (
         "pan/temperature",
         "hobtwin.pan_temperature",
@@ -71,6 +71,12 @@ pub const SCHEMAS: [(&str, &str, &str); 11] = [
         "section",
         "hobtwin.section",
         include_str!("../../../schemas/section.json"),
+    ),
+    // Derived by the writer from each recorded section ([`section_image`]).
+    (
+        "section/image",
+        "foxglove.RawImage",
+        include_str!("../../../schemas/raw_image.json"),
     ),
 ];
 
@@ -344,7 +350,11 @@ fn write_loop(
         let wait = flush_interval.saturating_sub(last_flush.elapsed());
         match rx.recv_timeout(wait) {
             Ok(Command::Message(m)) => {
+                let image = section_image(&m);
                 write_message(&mut writer, &mut channels, &mut report, m).map_err(wrap)?;
+                if let Some(image) = image {
+                    write_message(&mut writer, &mut channels, &mut report, image).map_err(wrap)?;
+                }
                 unflushed = true;
             }
             Ok(Command::Finish) | Err(mpsc::RecvTimeoutError::Disconnected) => break,
@@ -448,6 +458,33 @@ fn write_message(
     report.first_log_time_ns = Some(report.first_log_time_ns.map_or(m.log_time_ns, |t| t.min(m.log_time_ns)));
     report.last_log_time_ns = Some(report.last_log_time_ns.map_or(m.log_time_ns, |t| t.max(m.log_time_ns)));
     Ok(())
+}
+
+/// For a recorded `…twin/{id}/section`, the same moment's `…twin/{id}/section/image`: its
+/// temperature as Foxglove's RawImage in JSON (rgb8, base64), so that Foxglove's Image panel shows
+/// the recording's sections; `None` for any other message, or a section that does not parse.
+pub fn section_image(m: &RecordedMessage) -> Option<RecordedMessage> {
+    use base64::Engine;
+    let (_, _, kind) = split_topic(&m.topic)?;
+    if kind != "section" {
+        return None;
+    }
+    let section: crate::twin::section::Section = serde_json::from_slice(&m.data).ok()?;
+    let image = serde_json::json!({
+        "timestamp": {"sec": m.log_time_ns / 1_000_000_000, "nsec": m.log_time_ns % 1_000_000_000},
+        "frame_id": &*m.topic,
+        "width": section.width_px,
+        "height": section.height_px,
+        "encoding": "rgb8",
+        "step": 3 * section.width_px,
+        "data": base64::engine::general_purpose::STANDARD.encode(section.temperature_rgb8()),
+    });
+    Some(RecordedMessage {
+        topic: format!("{}/image", m.topic).into(),
+        log_time_ns: m.log_time_ns,
+        publish_time_ns: m.publish_time_ns,
+        data: serde_json::to_vec(&image).ok()?,
+    })
 }
 
 /// The publish time of a payload: its `source_time_s`, else `fallback_ns`.
