@@ -59,3 +59,12 @@ def start_emulate(binary, endpoint, hob, prefix, speed):
          "--speed", str(speed), "--prefix", prefix],
         stderr=subprocess.PIPE, text=True,
     )
+
+
+def start_serve(binary, endpoint, prefix, speed, forecast_interval, *extra):
+    """`hobtwin serve` listening on `endpoint`, its standard error piped (for `stop`)."""
+    return subprocess.Popen(
+        [binary, "serve", "--listen", endpoint, "--speed", str(speed), "--forecast-interval",
+         str(forecast_interval), "--prefix", prefix, *extra],
+        stderr=subprocess.PIPE, text=True,
+    )

@@ -8,13 +8,12 @@ what comes back.
 """
 
 import json
-import subprocess
 import sys
 import threading
 import time
 
 
-from common import free_port, peer_session, start_emulate, stop, wait_for
+from common import free_port, peer_session, start_emulate, start_serve, stop, wait_for
 
 PREFIX = "pyclient/"
 HOB = "pyhob"
@@ -27,11 +26,7 @@ HOB = "pyhob"
 def main():
     binary = sys.argv[1] if len(sys.argv) > 1 else "target/release/hobtwin"
     endpoint = f"tcp/127.0.0.1:{free_port()}"
-    serve = subprocess.Popen(
-        [binary, "serve", "--listen", endpoint, "--speed", "60", "--forecast-interval", "60", "--prefix", PREFIX],
-        stderr=subprocess.PIPE,
-        text=True,
-    )
+    serve = start_serve(binary, endpoint, PREFIX, 60, 60)
     emulate = None
     session = None
     try:

@@ -19,7 +19,7 @@ import time
 
 import websockets
 
-from common import free_port, peer_session, start_emulate, stop, wait_for
+from common import free_port, peer_session, start_emulate, start_serve, stop, wait_for
 
 PREFIX = "pyfox/"
 HOB = "foxhob"
@@ -156,11 +156,7 @@ def main():
     binary = sys.argv[1] if len(sys.argv) > 1 else "target/release/hobtwin"
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     port = free_port()
-    serve = subprocess.Popen(
-        [binary, "serve", "--listen", endpoint, "--foxglove", f"127.0.0.1:{port}", "--speed", "20",
-         "--forecast-interval", "0", "--prefix", PREFIX],
-        stderr=subprocess.PIPE, text=True,
-    )
+    serve = start_serve(binary, endpoint, PREFIX, 20, 0, "--foxglove", f"127.0.0.1:{port}")
     emulate = session = None
     try:
         time.sleep(1.0)

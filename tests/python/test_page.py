@@ -24,7 +24,7 @@ import urllib.error
 import urllib.request
 
 
-from common import free_port, peer_session, start_emulate, stop, wait_for
+from common import free_port, peer_session, start_emulate, start_serve, stop, wait_for
 from PIL import Image
 
 PREFIX = "pypage/"
@@ -105,11 +105,7 @@ def main():
     screenshot = sys.argv[2] if len(sys.argv) > 2 else "target/live-view.png"
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     http = f"127.0.0.1:{free_port()}"
-    serve = subprocess.Popen(
-        [binary, "serve", "--listen", endpoint, "--http", http, "--speed", "20",
-         "--forecast-interval", "30", "--prefix", PREFIX],
-        stderr=subprocess.PIPE, text=True,
-    )
+    serve = start_serve(binary, endpoint, PREFIX, 20, 30, "--http", http)
     emulate = session = None
     try:
         time.sleep(1.0)
