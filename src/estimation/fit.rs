@@ -66,6 +66,38 @@ pub fn whiten(residual: &[f64], jacobian: &[Vec<f64>], covariance: &[Vec<f64>]) 
     Some((r, rows))
 }
 
+/// χ² of the data rows after the step `step`: Σ w (r − J Δz)², linearised about the point the
+/// rows were taken at.
+pub fn chi_square_after(residual: &[f64], jacobian: &[Vec<f64>], weight: &[f64], step: &[f64]) -> f64 {
+    residual
+        .iter()
+        .zip(jacobian)
+        .zip(weight)
+        .map(|((r, row), w)| {
+            let left = r - row.iter().zip(step).map(|(a, d)| a * d).sum::<f64>();
+            w * left * left
+        })
+        .sum()
+}
+
+/// The factor by which the posterior covariance is widened when `chi_square` over `rows`
+/// independent unit-variance rows is more than the data's stated error allows: χ²/n (the Birge
+/// ratio) once it exceeds 1 + 3√(2/n), three standard deviations of χ²/n above its mean; else 1.
+/// Data that disagree with the model (a stuck sensor, an unmodelled disturbance) widen the
+/// intervals instead of narrowing them on a wrong answer.
+pub fn inflation(chi_square: f64, rows: usize) -> f64 {
+    if rows == 0 || !chi_square.is_finite() {
+        return 1.0;
+    }
+    let n = rows as f64;
+    let ratio = chi_square / n;
+    if ratio > 1.0 + 3.0 * (2.0 / n).sqrt() {
+        ratio
+    } else {
+        1.0
+    }
+}
+
 /// The lower Cholesky factor of a symmetric positive-definite matrix.
 fn cholesky(a: &[Vec<f64>]) -> Option<Vec<Vec<f64>>> {
     let n = a.len();
@@ -137,6 +169,24 @@ mod tests {
             one.1[0][0]
         );
         assert!(independent.1[0][0] < 0.7 * one.1[0][0]);
+    }
+
+    /// Residuals as large as their stated error leave the covariance alone; ten times larger
+    /// widen it by their mean square.
+    #[test]
+    fn only_data_beyond_their_stated_error_widen_the_posterior() {
+        let rows = 40;
+        let fitting: Vec<f64> = (0..rows).map(|i| if i % 2 == 0 { 1.0 } else { -1.0 }).collect();
+        let jac = vec![vec![0.0]; rows];
+        let w = vec![1.0; rows];
+        let chi = chi_square_after(&fitting, &jac, &w, &[0.0]);
+        assert!((chi - rows as f64).abs() < 1e-12);
+        assert_eq!(inflation(chi, rows), 1.0);
+        let off: Vec<f64> = fitting.iter().map(|r| 10.0 * r).collect();
+        let chi = chi_square_after(&off, &jac, &w, &[0.0]);
+        assert!((inflation(chi, rows) - 100.0).abs() < 1e-9);
+        assert_eq!(inflation(f64::NAN, rows), 1.0);
+        assert_eq!(inflation(5.0, 0), 1.0);
     }
 
     #[test]

@@ -77,6 +77,54 @@ pub fn run(
     })
 }
 
+/// Points of a member's centre line searched for its cold spot.
+const CENTRE_LINE_POINTS: usize = 21;
+
+/// The coldest temperature (°C) on `column`'s axis at least `skin_m` (m) inside the top and the
+/// bottom of a product `height_m` tall, as the doneness tracker's cold spot on the 2D twin's
+/// centre line.
+pub fn cold_spot_c(column: &ColumnTwin, height_m: f64, skin_m: f64) -> f64 {
+    let (low, high) = (skin_m.min(0.5 * height_m), (height_m - skin_m).max(0.5 * height_m));
+    let heights: Vec<f64> = (0..CENTRE_LINE_POINTS)
+        .map(|k| low + (high - low) * k as f64 / (CENTRE_LINE_POINTS - 1) as f64)
+        .collect();
+    column.axis_temperatures_c(&heights).fold(f64::INFINITY, f64::min)
+}
+
+/// The times since placement (s) at which each of `quantities(column)` (°C) first reaches
+/// `target_c` (°C) with the pan held at `pan_c` (°C), looking at most `horizon_s` ahead in steps
+/// of `step_s` (linear between steps); `None` for one that does not get there.
+pub fn arrivals<const N: usize>(
+    column: &ColumnTwin,
+    target_c: f64,
+    pan_c: f64,
+    horizon_s: f64,
+    step_s: f64,
+    quantities: impl Fn(&ColumnTwin) -> [f64; N],
+) -> Result<[Option<f64>; N], TwinError> {
+    let mut ahead = column.clone();
+    ahead.look_ahead(crate::twin::LookAhead {
+        max_step_s: step_s,
+        newton_tolerance_factor: 100.0,
+        mechanics_interval_s: 60.0,
+    });
+    let start = ahead.time_since_placement_s();
+    let mut before = (start, quantities(&ahead));
+    let mut found = before.1.map(|q| (q >= target_c).then_some(start));
+    while found.iter().any(Option::is_none) && ahead.time_since_placement_s() < start + horizon_s {
+        step_on_pan(&mut ahead, step_s, pan_c)?;
+        let now = (ahead.time_since_placement_s(), quantities(&ahead));
+        for k in 0..N {
+            if found[k].is_none() && now.1[k] >= target_c {
+                let f = (target_c - before.1[k]) / (now.1[k] - before.1[k]);
+                found[k] = Some(before.0 + f * (now.0 - before.0));
+            }
+        }
+        before = now;
+    }
+    Ok(found)
+}
+
 /// The time since placement (s) at which `column`'s core reaches `target_c` (°C) with the pan
 /// held at `pan_c`, looking at most `horizon_s` ahead in steps of `step_s`; `None` if it does not.
 pub fn time_to_core(
@@ -86,26 +134,5 @@ pub fn time_to_core(
     horizon_s: f64,
     step_s: f64,
 ) -> Result<Option<f64>, TwinError> {
-    let mut ahead = column.clone();
-    ahead.look_ahead(crate::twin::LookAhead {
-        max_step_s: step_s,
-        newton_tolerance_factor: 100.0,
-        mechanics_interval_s: 60.0,
-    });
-    let start = ahead.time_since_placement_s();
-    let mut before = (start, ahead.core_c());
-    if before.1 >= target_c {
-        return Ok(Some(start));
-    }
-    while ahead.time_since_placement_s() < start + horizon_s {
-        step_on_pan(&mut ahead, step_s, pan_c)?;
-        let now = (ahead.time_since_placement_s(), ahead.core_c());
-        if now.1 >= target_c {
-            // Linear between the two steps.
-            let f = (target_c - before.1) / (now.1 - before.1);
-            return Ok(Some(before.0 + f * (now.0 - before.0)));
-        }
-        before = now;
-    }
-    Ok(None)
+    Ok(arrivals(column, target_c, pan_c, horizon_s, step_s, |c| [c.core_c()])?[0])
 }

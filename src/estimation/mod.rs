@@ -31,11 +31,14 @@
 
 pub mod fit;
 pub mod members;
+mod outlook;
 pub mod pan;
+
+pub use outlook::Arrivals;
 
 use serde::Serialize;
 
-use crate::scene::{ProductDraw, ProductPrior, Scene};
+use crate::scene::{ProductDraw, Scene};
 use crate::twin::column::ColumnTwin;
 use crate::twin::{Inputs, Twin, TwinError};
 use pan::{PanBalance, PanLedger};
@@ -43,7 +46,10 @@ use pan::{PanBalance, PanLedger};
 /// z of the two-sided 90 % interval of a Gaussian.
 pub const Z90: f64 = 1.644_853_6;
 
-/// The parameters, in the order of [`ProductPrior::NAMES`].
+/// The ends of a uniform prior in units of its σ: ±√3.
+const Z_LIMIT: f64 = 1.732_050_807_568_877_2;
+
+/// The parameters, in the order of [`crate::scene::ProductPrior::NAMES`].
 const PARAMETERS: usize = 5;
 /// The ones a column member carries (all but the pan's loss factor, which is linear in h).
 const PRODUCT_PARAMETERS: usize = 4;
@@ -75,6 +81,16 @@ pub struct EstimatorConfig {
     pub iterations: usize,
     /// Secant step in units of the prior's σ (–).
     pub secant: f64,
+    /// A probe reading further than this many standard deviations from the members' prediction
+    /// is refused (–): a probe that slipped out, or touches the pan.
+    pub probe_gate_sigmas: f64,
+    /// A pan reading repeated exactly more than this many times in a row is taken for a stuck
+    /// sensor and treated as missing (a thermocouple with `thermocouple_noise_k` of noise does not
+    /// repeat itself; 0 turns the check off).
+    pub stuck_after_repeats: usize,
+    /// The first pan sample may differ this much from the scene's pan at switch-on (K): the
+    /// estimator's reference pan starts from switch-on, so it needs the preheat from there.
+    pub switch_on_tolerance_k: f64,
 }
 
 impl EstimatorConfig {
@@ -104,6 +120,9 @@ impl Default for EstimatorConfig {
             probe_noise_k: 0.2,
             iterations: 3,
             secant: 0.5,
+            probe_gate_sigmas: 5.0,
+            stuck_after_repeats: 5,
+            switch_on_tolerance_k: 10.0,
         }
     }
 }
@@ -130,6 +149,9 @@ pub struct Estimate {
     pub core_high_c: f64,
     /// Fits so far.
     pub fits: usize,
+    /// The factor the last fit widened the posterior covariance by, because its data disagreed
+    /// with the model beyond their stated error (–; 1: they did not, [`fit::inflation`]).
+    pub error_inflation: f64,
 }
 
 /// Counters of the estimator's work.
@@ -140,10 +162,20 @@ pub struct EstimatorStats {
     pub member_runs: usize,
     /// Member steps, re-runs and live ones.
     pub member_steps: usize,
+    /// Pan samples refused as a jump the pan cannot make (a spike): treated as missing.
+    pub refused_pan_samples: usize,
+    /// Pan samples refused as a stuck sensor's (the same reading repeated): treated as missing.
+    pub stuck_pan_samples: usize,
+    /// Probe readings refused as inconsistent with the members (a probe out of the product).
+    pub refused_probe_readings: usize,
 }
 
 #[derive(Debug, Clone, Copy)]
 struct Observation {
+    /// Time since placement (s), and which of the members' observation points it is (a missing
+    /// pan reading skips one).
+    at_s: f64,
+    index: usize,
     /// Measured heat into the food since placement (J).
     food_j: f64,
     /// Structural ratio r_j (–).
@@ -184,6 +216,15 @@ pub struct Estimator {
     start_s: Option<f64>,
     /// The latest measured pan (°C).
     latest_pan_c: f64,
+    /// The latest accepted sample (clock s, pan °C), and the fastest the pan can change (K/s).
+    last_accepted: Option<(f64, f64)>,
+    /// The clock of the latest sample, good or not (s).
+    last_clock_s: Option<f64>,
+    max_rate_k_s: f64,
+    /// The latest pan reading and how many times in a row it came.
+    repeated: (f64, usize),
+    /// The last fit's widening of the covariance (–).
+    inflation: f64,
     placed: Option<Placed>,
     /// Empty-pan observations: (measured − reference heat "into the food", glass loss) (J).
     preheat: Vec<(f64, f64)>,
@@ -253,6 +294,13 @@ impl Estimator {
             config,
             start_s: None,
             latest_pan_c: f64::NAN,
+            last_accepted: None,
+            last_clock_s: None,
+            // Twice what the hob can supply, or a cold product can draw, through the pan's
+            // capacity: a faster change is the sensor's, not the pan's.
+            max_rate_k_s: 2.0 * balance.max_supply_w / balance.capacity_j_k,
+            repeated: (f64::NAN, 0),
+            inflation: 1.0,
             placed: None,
             preheat: Vec::new(),
             next_preheat_s: 0.0,
@@ -275,8 +323,35 @@ impl Estimator {
         ProductDraw::from_array(v)
     }
 
-    /// A pan sample and the power since the last one, at `clock_s` (s since switch-on).
+    /// A pan sample and the power since the last one, at `clock_s` (s since switch-on). A pan
+    /// reading that moved faster than the pan can (a spike) is refused and counted, its sample
+    /// treated as missing, as are readings that repeat a stuck sensor's; the first sample must be
+    /// the pan at switch-on.
     pub fn add_sample(&mut self, clock_s: f64, pan_c: f64, power_w: f64) -> Result<(), TwinError> {
+        if !(clock_s.is_finite() && pan_c.is_finite() && power_w.is_finite()) {
+            return Err(TwinError::InvalidInput(format!(
+                "estimator sample at {clock_s} s: pan {pan_c} °C, power {power_w} W is not finite"
+            )));
+        }
+        if let Some(last_s) = self.last_clock_s {
+            if clock_s <= last_s {
+                return Err(TwinError::InvalidInput(format!(
+                    "estimator sample at {clock_s} s is not after the last one at {last_s} s"
+                )));
+            }
+        }
+        let fresh = self.pan_is_fresh(clock_s, pan_c)?;
+        // A refused reading is missing: the pan is held at the last good one, whose power and
+        // losses are still booked, and no observation is taken until a good one comes.
+        let pan_c = match (fresh, self.last_accepted) {
+            (true, _) => {
+                self.last_accepted = Some((clock_s, pan_c));
+                pan_c
+            }
+            (false, Some((_, held_c))) => held_c,
+            (false, None) => return Ok(()),
+        };
+        self.last_clock_s = Some(clock_s);
         let start = *self.start_s.get_or_insert(clock_s);
         self.latest_pan_c = pan_c;
         let covered = self.placed.is_some();
@@ -292,7 +367,7 @@ impl Estimator {
         let reference_c = self.reference.outputs().pan_sensor_c;
         self.reference_ledger.add(clock_s, reference_c, power_w, covered);
         let Some(p) = self.placed.as_mut() else {
-            if clock_s - start >= self.next_preheat_s - 1e-9 {
+            if fresh && clock_s - start >= self.next_preheat_s - 1e-9 {
                 let excess = self.measured.food_since_first_j() - self.reference_ledger.food_since_first_j();
                 self.preheat.push((excess, self.measured.glass_j));
                 self.next_preheat_s += self.config.observe_every_s;
@@ -318,9 +393,14 @@ impl Estimator {
                     };
                     p.probes.push((at, probe_c));
                 }
+                if !fresh {
+                    continue;
+                }
                 let reference_j = self.reference_ledger.food_since_first_j() - p.reference_j;
                 let column_j = p.reference_column.contact_heat_since_placement_j();
                 p.observations.push(Observation {
+                    at_s: p.grid_c.len() as f64 * step,
+                    index: p.grid_c.len() / every - 1,
                     food_j: self.measured.food_since_first_j() - p.measured_j.0,
                     ratio: if column_j > 0.0 { reference_j / column_j } else { 1.0 },
                     glass_j: self.measured.glass_j - p.measured_j.1,
@@ -334,14 +414,57 @@ impl Estimator {
         Ok(())
     }
 
-    /// A food probe's reading (°C) `depth_m` (m) below the product's top, taken at the next
-    /// observation; ignored before placement.
-    pub fn add_probe(&mut self, temperature_c: f64, depth_m: f64) {
-        if let Some(p) = self.placed.as_mut() {
-            if temperature_c.is_finite() && depth_m.is_finite() && depth_m >= 0.0 {
-                p.latest_probe = Some((temperature_c, depth_m));
-            }
+    /// Whether the pan reading `pan_c` (°C) at `clock_s` (s) is good: not a stuck sensor's repeat,
+    /// not a jump the pan cannot make; the first must be the pan at switch-on.
+    fn pan_is_fresh(&mut self, clock_s: f64, pan_c: f64) -> Result<bool, TwinError> {
+        if pan_c == self.repeated.0 {
+            self.repeated.1 += 1;
+        } else {
+            self.repeated = (pan_c, 1);
         }
+        let stuck = self.config.stuck_after_repeats;
+        if stuck > 0 && self.config.thermocouple_noise_k > 0.0 && self.repeated.1 > stuck {
+            self.stats.stuck_pan_samples += 1;
+            return Ok(false);
+        }
+        let Some((last_s, last_c)) = self.last_accepted else {
+            let switch_on_c = self.reference.outputs().pan_sensor_c;
+            if (pan_c - switch_on_c).abs() > self.config.switch_on_tolerance_k {
+                return Err(TwinError::InvalidInput(format!(
+                    "the first pan sample, {pan_c:.1} °C at {clock_s} s, is more than {} K from the scene's pan \
+                     at switch-on ({switch_on_c:.1} °C): the estimator needs the preheat from switch-on",
+                    self.config.switch_on_tolerance_k
+                )));
+            }
+            return Ok(true);
+        };
+        let bound = self.max_rate_k_s * (clock_s - last_s) + 6.0 * self.config.thermocouple_noise_k;
+        if (pan_c - last_c).abs() > bound {
+            self.stats.refused_pan_samples += 1;
+            return Ok(false);
+        }
+        Ok(true)
+    }
+
+    /// A food probe's reading (°C) `depth_m` (m) below the product's top, taken at the next
+    /// observation; ignored before placement. A reading further than `probe_gate_sigmas` from the
+    /// members' prediction there is refused and counted.
+    pub fn add_probe(&mut self, temperature_c: f64, depth_m: f64) {
+        if !(temperature_c.is_finite() && depth_m.is_finite() && depth_m >= 0.0) {
+            return;
+        }
+        let Some(predicted) = self.over_members(|m, height_m| members::probe_c(m, height_m, depth_m)) else {
+            return;
+        };
+        let sd = (self.variance(predicted[0], &predicted[1..])
+            + self.config.probe_noise_k.powi(2)
+            + self.config.column_error_k.powi(2))
+        .sqrt();
+        if (temperature_c - predicted[0]).abs() > self.config.probe_gate_sigmas * sd {
+            self.stats.refused_probe_readings += 1;
+            return;
+        }
+        self.placed.as_mut().expect("placed").latest_probe = Some((temperature_c, depth_m));
     }
 
     /// The product is placed at the latest sample.
@@ -383,12 +506,21 @@ impl Estimator {
         Ok(())
     }
 
+    /// The secant step of each product parameter at `z` (units of the prior's σ): `secant` up, or
+    /// down where up would leave the prior's range (a secant clamped to the range's end would
+    /// see no change, and the fit would take the parameter for unobserved).
+    pub(super) fn secant_steps(&self, z: &[f64; PARAMETERS]) -> [f64; PRODUCT_PARAMETERS] {
+        let d = self.config.secant;
+        std::array::from_fn(|k| if z[k] + d > Z_LIMIT + 1e-12 { -d } else { d })
+    }
+
     /// θ̂ and its secant points.
     fn member_points(&self, z: &[f64; PARAMETERS]) -> Vec<[f64; PARAMETERS]> {
+        let steps = self.secant_steps(z);
         let mut points = vec![*z];
         for k in 0..PRODUCT_PARAMETERS {
             let mut p = *z;
-            p[k] += self.config.secant;
+            p[k] += steps[k];
             points.push(p);
         }
         points
@@ -412,14 +544,14 @@ impl Estimator {
         let noise = 2.0 * (c * self.config.thermocouple_noise_k).powi(2) + 25.0_f64.powi(2);
         let eps = self.config.model_error_fraction;
         let tau = self.config.model_error_correlation_s.max(1e-9);
-        let dt = self.config.observe_every_s;
         (0..observations.len())
             .map(|i| {
                 (0..observations.len())
                     .map(|j| {
                         let shared = eps * eps * observations[i].food_j * observations[j].food_j;
                         let white = self.config.model_error_white_share;
-                        let rho = (1.0 - white) * (-((i as f64 - j as f64).abs() * dt) / tau).exp();
+                        let apart_s = (observations[i].at_s - observations[j].at_s).abs();
+                        let rho = (1.0 - white) * (-apart_s / tau).exp();
                         shared * rho + if i == j { noise + white * shared } else { 0.0 }
                     })
                     .collect()
@@ -472,8 +604,10 @@ impl Estimator {
         let probe_sigma = self.config.probe_noise_k.hypot(self.config.column_error_k);
         let k_loss = PARAMETERS - 1;
         let mut runs: Option<(Vec<ColumnTwin>, [f64; PARAMETERS])> = None;
+        let mut misfit = (0.0, 0);
         for _ in 0..self.config.iterations {
             let z = self.z;
+            let steps = self.secant_steps(&z);
             let mut columns = Vec::new();
             let mut heat = Vec::new();
             let mut probes = Vec::new();
@@ -491,12 +625,12 @@ impl Estimator {
             // The cooking observations share the model's error over its correlation time:
             // generalised least squares with that covariance.
             let mut cook = Rows::default();
-            for (j, o) in observations.iter().enumerate() {
-                let model = |h: &[f64]| o.ratio * h[j] + (f_loss - 1.0) * o.glass_j;
+            for o in &observations {
+                let model = |h: &[f64]| o.ratio * h[o.index] + (f_loss - 1.0) * o.glass_j;
                 let at = model(&heat[0]);
                 let mut row = vec![0.0; PARAMETERS];
                 for k in 0..PRODUCT_PARAMETERS {
-                    row[k] = (model(&heat[1 + k]) - at) / self.config.secant;
+                    row[k] = (model(&heat[1 + k]) - at) / steps[k];
                 }
                 row[k_loss] = o.glass_j * self.sigma[k_loss];
                 cook.push(o.food_j - at, row, 1.0);
@@ -513,7 +647,7 @@ impl Estimator {
             for (j, &measured) in probe_c.iter().enumerate() {
                 let mut row = vec![0.0; PARAMETERS];
                 for k in 0..PRODUCT_PARAMETERS {
-                    row[k] = (probes[1 + k][j] - probes[0][j]) / self.config.secant;
+                    row[k] = (probes[1 + k][j] - probes[0][j]) / steps[k];
                 }
                 residual.push(measured - probes[0][j]);
                 jacobian.push(row);
@@ -522,10 +656,13 @@ impl Estimator {
             let Some((step, covariance)) = fit::map_step(&z, &residual, &jacobian, &weight) else {
                 break;
             };
-            let limit = 3f64.sqrt();
+            misfit = (
+                fit::chi_square_after(&residual, &jacobian, &weight, &step),
+                residual.len(),
+            );
             let mut moved = 0.0_f64;
             for k in 0..PARAMETERS {
-                let next = (z[k] + step[k]).clamp(-limit, limit);
+                let next = (z[k] + step[k]).clamp(-Z_LIMIT, Z_LIMIT);
                 moved = moved.max((next - z[k]).abs());
                 self.z[k] = next;
                 for (l, c) in covariance[k].iter().enumerate() {
@@ -538,6 +675,12 @@ impl Estimator {
             }
         }
         self.stats.fits += 1;
+        self.inflation = fit::inflation(misfit.0, misfit.1);
+        for row in self.covariance.iter_mut() {
+            for c in row.iter_mut() {
+                *c *= self.inflation;
+            }
+        }
         // The members at the fitted point: the last runs if the fit stayed there.
         let z = self.z;
         let stayed = runs
@@ -600,75 +743,10 @@ impl Estimator {
         )?;
         Ok(p.observations
             .iter()
-            .zip(&run.heat_j)
-            .map(|(o, h)| {
-                let model = o.ratio * h + (draw.pan_loss_factor - 1.0) * o.glass_j;
+            .map(|o| {
+                let model = o.ratio * run.heat_j[o.index] + (draw.pan_loss_factor - 1.0) * o.glass_j;
                 (o.food_j - model) / o.food_j
             })
             .collect())
-    }
-
-    /// The parameters now.
-    pub fn parameters(&self) -> Vec<ParameterEstimate> {
-        let draw = self.draw(&self.z).to_array();
-        (0..PARAMETERS)
-            .map(|k| ParameterEstimate {
-                name: ProductPrior::NAMES[k],
-                mean: draw[k],
-                std: self.sigma[k] * self.covariance[k][k].max(0.0).sqrt(),
-            })
-            .collect()
-    }
-
-    /// Linearised variance of a member quantity from its values at θ̂ and the secants.
-    fn variance(&self, at: f64, secants: &[f64]) -> f64 {
-        let g: Vec<f64> = secants.iter().map(|v| (v - at) / self.config.secant).collect();
-        let mut var = 0.0;
-        for i in 0..g.len() {
-            for j in 0..g.len() {
-                var += g[i] * self.covariance[i][j] * g[j];
-            }
-        }
-        var.max(0.0)
-    }
-
-    /// The estimate now, after placement; `twin_core_c` (°C), the 2D twin's nominal core, corrects
-    /// the column's to the 2D product's (by the nominal column's difference to it).
-    pub fn estimate(&self, twin_core_c: Option<f64>) -> Option<Estimate> {
-        let p = self.placed.as_ref()?;
-        let cores: Vec<f64> = p.members.iter().map(|m| m.core_c()).collect();
-        let correction = twin_core_c.map_or(0.0, |c| c - p.nominal_column.core_c());
-        let sd = (self.variance(cores[0], &cores[1..]) + self.config.column_error_k.powi(2)).sqrt();
-        let core = cores[0] + correction;
-        Some(Estimate {
-            time_s: p.members[0].time_since_placement_s(),
-            parameters: self.parameters(),
-            core_c: core,
-            core_low_c: core - Z90 * sd,
-            core_high_c: core + Z90 * sd,
-            fits: self.stats.fits,
-        })
-    }
-
-    /// When the core reaches `target_c` (°C; time since placement, s): mean and 90 % interval,
-    /// the members run ahead `horizon_s` with the pan held; `None` where a member does not get
-    /// there.
-    pub fn forecast_core(&self, target_c: f64, horizon_s: f64) -> Result<Option<[f64; 3]>, TwinError> {
-        let Some(p) = self.placed.as_ref() else { return Ok(None) };
-        let mut times = Vec::new();
-        for m in &p.members {
-            match members::time_to_core(m, target_c, self.latest_pan_c, horizon_s, 5.0)? {
-                Some(t) => times.push(t),
-                None => return Ok(None),
-            }
-        }
-        let sd = self.variance(times[0], &times[1..]).sqrt();
-        Ok(Some([times[0], times[0] - Z90 * sd, times[0] + Z90 * sd]))
-    }
-
-    /// The nominal product's forecast of the same (s since placement), for comparison.
-    pub fn forecast_nominal(&self, target_c: f64, horizon_s: f64) -> Result<Option<f64>, TwinError> {
-        let Some(p) = self.placed.as_ref() else { return Ok(None) };
-        members::time_to_core(&p.nominal_column, target_c, self.latest_pan_c, horizon_s, 5.0)
     }
 }

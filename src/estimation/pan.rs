@@ -24,6 +24,8 @@ pub struct PanBalance {
     pub capacity_j_k: f64,
     /// ηW: efficiency of the hob (–).
     pub efficiency: f64,
+    /// η W_max, the most the hob can put into the pan (W).
+    pub max_supply_w: f64,
     /// k_bottom, loss to the hob glass (W/K).
     pub bottom_w_k: f64,
     /// Convective loss of the empty pan's top and side (W/K).
@@ -55,6 +57,7 @@ impl PanBalance {
         Some(PanBalance {
             capacity_j_k: density_kg_m3 * specific_heat_j_kgk * area * thickness_m,
             efficiency: hob.efficiency,
+            max_supply_w: hob.efficiency * hob.max_power_w,
             bottom_w_k: scene.air.pan_bottom_h_w_m2k.unwrap_or(h) * area,
             open_w_k: h * (area + side),
             covered_w_k: h * ((area - footprint).max(0.0) + side),
@@ -122,6 +125,7 @@ mod tests {
         PanBalance {
             capacity_j_k: 400.0,
             efficiency: 1.0,
+            max_supply_w: 2000.0,
             bottom_w_k: 1.0,
             open_w_k: 0.5,
             covered_w_k: 0.25,

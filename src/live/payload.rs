@@ -236,6 +236,57 @@ pub struct Doneness {
     pub water_retained_pct: f64,
     pub energy_supplied_j: f64,
     pub energy_absorbed_j: f64,
+    /// The product estimated from the hob's signals, where the scene asks for it (issue #24).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub estimate: Option<EstimatedProduct>,
+}
+
+/// The estimator's view of the product in the pan (issue #24, `crate::estimation`): the core and
+/// the cold spot with their 90 % intervals, when they reach the doneness target, and the product's
+/// parameters with their uncertainty. Times of events are seconds since placement.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EstimatedProduct {
+    /// Time since placement the estimate is for (s).
+    pub time_s: f64,
+    /// Fits of the parameters so far (one every 30 s of cooking).
+    pub fits: usize,
+    /// Core temperature: mean and 90 % interval (°C).
+    pub core_c: f64,
+    pub core_low_c: f64,
+    pub core_high_c: f64,
+    /// The cold spot of the centre line, as the doneness payload's (°C).
+    pub cold_spot_c: f64,
+    pub cold_spot_low_c: f64,
+    pub cold_spot_high_c: f64,
+    /// When the latest forecast was made (s since placement); `null` before the first fit.
+    pub forecast_made_at_s: Option<f64>,
+    /// When the core and the cold spot reach the doneness target with the pan held (s since
+    /// placement): mean, and the 90 % interval; `null` if not within the horizon.
+    pub core_target_at_s: Option<f64>,
+    pub core_target_earliest_s: Option<f64>,
+    pub core_target_latest_s: Option<f64>,
+    pub cold_spot_target_at_s: Option<f64>,
+    pub cold_spot_target_earliest_s: Option<f64>,
+    pub cold_spot_target_latest_s: Option<f64>,
+    /// The estimated parameters, in `[estimation.prior]`'s order, each in the unit its name ends in.
+    pub parameters: Vec<EstimatedParameter>,
+    /// How much the last fit widened the covariance because its data disagreed with the model
+    /// beyond their stated error (–; 1: not at all).
+    pub error_inflation: f64,
+    /// Pan samples refused as jumps the pan cannot make, as a stuck sensor's repeats, and probe
+    /// readings refused as inconsistent with the product (a probe out of it), this cook.
+    pub refused_pan_samples: usize,
+    pub stuck_pan_samples: usize,
+    pub refused_probe_readings: usize,
+}
+
+/// One estimated parameter: its posterior mean and standard deviation (in the unit its name ends
+/// in: `_c` °C, `_m` m, else –).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EstimatedParameter {
+    pub name: String,
+    pub mean: f64,
+    pub std: f64,
 }
 
 impl Doneness {
@@ -298,6 +349,7 @@ impl Doneness {
             water_retained_pct: n.water_retained_pct,
             energy_supplied_j: n.energy_supplied_j,
             energy_absorbed_j: n.energy_absorbed_j,
+            estimate: None,
         }
     }
 }
@@ -353,6 +405,17 @@ impl PanTemperature {
         let p: PanTemperature = parse("hob/{id}/pan/temperature", bytes)?;
         let (lo, hi) = TEMPERATURE_RANGE_C;
         within("temperature_c", p.temperature_c, lo, hi)?;
+        finite("source_time_s", p.source_time_s)?;
+        Ok(p)
+    }
+}
+
+impl ProbeTemperature {
+    pub fn parse(bytes: &[u8]) -> Result<Self, Rejection> {
+        let p: ProbeTemperature = parse("hob/{id}/probe/temperature", bytes)?;
+        let (lo, hi) = TEMPERATURE_RANGE_C;
+        within("temperature_c", p.temperature_c, lo, hi)?;
+        within("depth_m", p.depth_m, 0.0, 1.0)?;
         finite("source_time_s", p.source_time_s)?;
         Ok(p)
     }

@@ -22,7 +22,7 @@ use crate::physics::material::ZERO_CELSIUS_K;
 
 pub use budget::{ErrorBudget, OUTPUTS};
 pub use doneness::{DonenessConfig, ForecastEngine, GROUND_BEEF_TARGET_C};
-pub use prior::{EstimationConfig, ObservationError, ProductDraw, ProductPrior};
+pub use prior::{enable_estimation, EstimationConfig, ObservationError, ProductDraw, ProductPrior};
 pub use sections::*;
 pub use validate::MAX_ELEMENTS_PER_DIRECTION;
 

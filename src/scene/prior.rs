@@ -64,6 +64,25 @@ pub struct ProductDraw {
     pub pan_loss_factor: f64,
 }
 
+/// Turns estimation on in every scene of `scenes` with an `[estimation]` section (`serve` and
+/// `simulate --replay` with `--estimate`); returns their names, or says why none could.
+pub fn enable_estimation(scenes: &mut std::collections::BTreeMap<String, super::Scene>) -> Result<Vec<String>, String> {
+    let mut enabled = Vec::new();
+    for (name, scene) in scenes.iter_mut() {
+        if let Some(e) = scene.estimation.as_mut() {
+            e.enabled = true;
+            enabled.push(name.clone());
+        }
+    }
+    if enabled.is_empty() {
+        return Err(format!(
+            "no scene has an [estimation] section to estimate with (scenes: {})",
+            scenes.keys().cloned().collect::<Vec<_>>().join(", ")
+        ));
+    }
+    Ok(enabled)
+}
+
 impl ProductPrior {
     /// The parameters' names (with their units), in the order of [`ProductDraw::to_array`].
     pub const NAMES: [&'static str; 5] = [

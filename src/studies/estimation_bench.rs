@@ -376,7 +376,7 @@ pub fn summary(config: &EstimationBenchConfig, results: &[CookResult]) -> String
         );
     }
     let names = crate::scene::ProductPrior::NAMES;
-    let mut line = String::from("  parameters at 120 s, median |error| relative to the truth:");
+    let mut line = String::from("  parameters at 120 s, |error| relative to the truth, median (worst cook):");
     for (k, name) in names.iter().enumerate() {
         let errs: Vec<f64> = results
             .iter()
@@ -387,7 +387,8 @@ pub fn summary(config: &EstimationBenchConfig, results: &[CookResult]) -> String
                     .map(|(m, _)| (m - truth).abs() / truth.abs().max(1e-12))
             })
             .collect();
-        line += &format!(" {name} {:.1} %", 100.0 * median(errs));
+        let worst = errs.iter().copied().fold(0.0, f64::max);
+        line += &format!(" {name} {:.1} % ({:.1} %)", 100.0 * median(errs), 100.0 * worst);
     }
     out += &line;
     out += "\n";

@@ -1,9 +1,12 @@
 //! Studies on top of the twin: offline simulation (CSV, summaries), refinement benchmarks, the
-//! work-precision sweep, the integrators' stability map, calibration, and the benchmarks of the
+//! work-precision sweep, the integrators' stability map, calibration (to the paper's figures or to a
+//! recorded cook), and the benchmarks of the
 //! live service, the recorder, the forecast and the estimator.
 
 pub mod bench;
 pub mod calibrate;
+#[cfg(feature = "service")]
+pub mod calibrate_recording;
 #[cfg(feature = "service")]
 pub mod estimation_bench;
 pub mod forecast_bench;

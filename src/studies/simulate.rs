@@ -285,6 +285,8 @@ pub struct ReplayRun {
     pub wall_time_s: f64,
     /// The solver's work of the twin at the end (its sub-steps and Newton iterations).
     pub solver: Option<crate::twin::SolverStats>,
+    /// Where the estimation last stood, where the scene asked for it.
+    pub estimation: Option<String>,
 }
 
 impl ReplayRun {
@@ -324,6 +326,35 @@ impl ReplayRun {
                 shown(o.weight_loss_pct, 1.0, "%"),
                 shown(o.shrinkage_pct, 1.0, "%")
             );
+        }
+        if let Some((_, e)) = self
+            .steps
+            .iter()
+            .rev()
+            .find_map(|(_, s)| s.estimate.as_ref().map(|e| (s, e)))
+        {
+            let at = |t: Option<f64>| t.map_or("not within the horizon".to_string(), |t| format!("{t:.0} s"));
+            report += &format!(
+                "  estimated at t = {:.0} s ({} fits): core {:.2} °C (90 %: {:.2}–{:.2}), cold spot {:.2} °C; core at target {} (90 %: {}–{})\n",
+                e.time_s,
+                e.fits,
+                e.core_c,
+                e.core_low_c,
+                e.core_high_c,
+                e.cold_spot_c,
+                at(e.core_target_at_s),
+                at(e.core_target_earliest_s),
+                at(e.core_target_latest_s),
+            );
+            let parameters: Vec<String> = e
+                .parameters
+                .iter()
+                .map(|p| format!("{} {:.4} ± {:.4}", p.name, p.mean, p.std))
+                .collect();
+            report += &format!("  estimated product: {}\n", parameters.join(", "));
+        }
+        if let Some(status) = &self.estimation {
+            report += &format!("  estimation: {status}\n");
         }
         report
     }
@@ -386,7 +417,12 @@ pub fn simulate_replay(
         hob,
         prefix,
         context,
-        |log_time_ns, steps, _| run.steps.extend(steps.into_iter().map(|s| (log_time_ns, s))),
+        |log_time_ns, steps, driver| {
+            run.steps.extend(steps.into_iter().map(|s| (log_time_ns, s)));
+            if let Some(status) = driver.estimation_status() {
+                run.estimation = Some(status);
+            }
+        },
         |k| progress(k as f64 / total as f64),
     );
     run.inputs = tally.inputs;
@@ -394,6 +430,9 @@ pub fn simulate_replay(
     run.last_rejection = tally.last_rejection;
     run.wall_time_s = started.elapsed().as_secs_f64();
     run.solver = driver.twin().map(|t| t.stats());
+    if let Some(status) = driver.estimation_status() {
+        run.estimation = Some(status);
+    }
     run
 }
 

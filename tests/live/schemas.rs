@@ -3,8 +3,8 @@
 use std::collections::BTreeSet;
 
 use hobtwin::live::payload::{
-    CoreTemperature, Event, EventKind, Moisture, PanTemperature, Power, ProbeTemperature, Setpoint, Shrinkage,
-    TruthProduct, TruthTemperatures, WeightLoss,
+    CoreTemperature, EstimatedParameter, EstimatedProduct, Event, EventKind, Moisture, PanTemperature, Power,
+    ProbeTemperature, Setpoint, Shrinkage, TruthProduct, TruthTemperatures, WeightLoss,
 };
 use hobtwin::live::service::Status;
 use hobtwin::twin::section::{Section, SectionGrid};
@@ -18,7 +18,11 @@ fn schema(name: &str) -> Value {
 /// Checks `value` against the schema's object shape: required keys present, no key outside
 /// `properties`, and each value of the declared JSON type(s).
 fn check(name: &str, value: &Value) {
-    let s = schema(name);
+    check_against(name, &schema(name), value);
+}
+
+/// [`check`] against the (sub-)schema `s`.
+fn check_against(name: &str, s: &Value, value: &Value) {
     let props = s["properties"].as_object().unwrap();
     let obj = value.as_object().unwrap();
     for r in s["required"].as_array().unwrap() {
@@ -155,6 +159,48 @@ fn every_payload_matches_its_schema() {
             source_time_s: 200.0,
         }),
     );
+    // The estimate on the doneness topic (and the state queryable), with and without a forecast.
+    let parameter = |name: &str, mean: f64, std: f64| EstimatedParameter {
+        name: name.into(),
+        mean,
+        std,
+    };
+    for forecast in [Some(412.0), None] {
+        let estimate = j(&EstimatedProduct {
+            time_s: 300.0,
+            fits: 10,
+            core_c: 48.0,
+            core_low_c: 41.0,
+            core_high_c: 55.0,
+            cold_spot_c: 40.0,
+            cold_spot_low_c: 33.0,
+            cold_spot_high_c: 47.0,
+            forecast_made_at_s: forecast.map(|_| 300.0),
+            core_target_at_s: forecast,
+            core_target_earliest_s: forecast.map(|t| t - 60.0),
+            core_target_latest_s: forecast.map(|t| t + 60.0),
+            cold_spot_target_at_s: None,
+            cold_spot_target_earliest_s: None,
+            cold_spot_target_latest_s: None,
+            parameters: vec![
+                parameter("initial_temperature_c", 6.0, 0.4),
+                parameter("height_m", 0.019, 0.002),
+            ],
+            error_inflation: 1.0,
+            refused_pan_samples: 1,
+            stuck_pan_samples: 0,
+            refused_probe_readings: 0,
+        });
+        let sub = &schema("doneness")["properties"]["estimate"];
+        check_against("doneness.estimate", sub, &estimate);
+        for p in estimate["parameters"].as_array().unwrap() {
+            check_against(
+                "doneness.estimate.parameters",
+                &sub["properties"]["parameters"]["items"],
+                p,
+            );
+        }
+    }
     // A section of the shipped burger as the twin draws it (nulls outside, numbers inside).
     let twin = hobtwin::twin::Twin::new(hobtwin::scene::Scene::load("twin-config/burger-f2.toml").unwrap()).unwrap();
     let grid = SectionGrid::for_mesh(&twin.model().mesh, 60);
@@ -190,6 +236,7 @@ fn every_payload_matches_its_schema() {
                 queued_inputs: 4,
                 real_time_factor: factor,
                 scene: "burger-f2".into(),
+                estimation: Some("running (3 fits)".into()),
                 service: "7f3a".into(),
             }),
         );

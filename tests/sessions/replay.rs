@@ -19,8 +19,12 @@ use crate::common::{sample_session as sample, temp_path};
 const FORECAST_INTERVAL_S: f64 = 165.0;
 
 fn serve_config(prefix: &str, speed: f64, forecast_interval_s: f64) -> ServeConfig {
+    serve_config_of(common::shipped("burger-f2.toml"), prefix, speed, forecast_interval_s)
+}
+
+fn serve_config_of(scene: hobtwin::scene::Scene, prefix: &str, speed: f64, forecast_interval_s: f64) -> ServeConfig {
     // Far above real time: overruns are expected, nothing is shed.
-    ServeConfig::for_scene(common::shipped("burger-f2.toml"))
+    ServeConfig::for_scene(scene)
         .prefix(prefix)
         .speed(speed)
         .admit_below_load(f64::INFINITY)
@@ -38,13 +42,22 @@ fn time_of(data: &[u8]) -> f64 {
 }
 
 /// Goal: a recorded session replayed into the live twin and recorded again gives, for every
-/// prediction the twin published, the same bytes as `hobtwin simulate --replay --out` on the file.
+/// prediction the twin published, the same bytes as `hobtwin simulate --replay --out` on the file,
+/// with the doneness forecasts and the estimator of the product on (`--estimate`).
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn replay_twin_record_round_trip_matches_simulate_replay() {
-    let rate = 50.0;
+    // 30×: the estimator's fits hold a step up to about 0.3 s; faster, most steps would share a
+    // tick and only its newest is published.
+    let rate = 30.0;
     let (a, b) = common::session_pair().await;
     let prefix = "t-rt/";
-    let (stop_service, service) = common::spawn_service(a, serve_config(prefix, rate, FORECAST_INTERVAL_S));
+    let mut scene = common::shipped("burger-f2.toml");
+    scene
+        .estimation
+        .as_mut()
+        .expect("the shipped scene has a prior")
+        .enabled = true;
+    let (stop_service, service) = common::spawn_service(a, serve_config_of(scene, prefix, rate, FORECAST_INTERVAL_S));
     let out = temp_path("round-trip.mcap");
     let (stop_recorder, stop_rx) = tokio::sync::oneshot::channel::<()>();
     let recorder_session = b.clone();
@@ -93,7 +106,13 @@ async fn replay_twin_record_round_trip_matches_simulate_replay() {
     let offline_path = temp_path("offline.mcap");
     let status = std::process::Command::new(env!("CARGO_BIN_EXE_hobtwin"))
         .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .args(["simulate", "--replay", "replay/burger-f2.mcap", "--forecast-interval"])
+        .args([
+            "simulate",
+            "--replay",
+            "replay/burger-f2.mcap",
+            "--estimate",
+            "--forecast-interval",
+        ])
         .arg(FORECAST_INTERVAL_S.to_string())
         .arg("--out")
         .arg(&offline_path)
@@ -136,7 +155,18 @@ async fn replay_twin_record_round_trip_matches_simulate_replay() {
         .iter()
         .filter(|m| m.topic.ends_with("/core_temperature"))
         .count();
-    println!("compared {compared} predictions; core temperatures live {live_cores}, offline {offline_cores}");
+    let estimated = live
+        .messages
+        .iter()
+        .filter(|m| m.topic.ends_with("/doneness"))
+        .filter(|m| {
+            serde_json::from_slice::<serde_json::Value>(&m.data).unwrap()["estimate"]["fits"].as_u64() > Some(0)
+        })
+        .count();
+    println!(
+        "compared {compared} predictions ({estimated} doneness with a fitted estimate); core temperatures live {live_cores}, offline {offline_cores}"
+    );
+    assert!(estimated > 0, "the estimator ran in the live twin");
     assert!(
         live_cores * 10 >= offline_cores * 8,
         "most steps published: {live_cores} of {offline_cores}"

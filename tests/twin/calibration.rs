@@ -67,3 +67,53 @@ fn profile_spans_each_range_and_shows_the_trend() {
     let cores: Vec<f64> = points.iter().map(|(_, out)| out.as_ref().unwrap()[0]).collect();
     assert!(cores.windows(2).all(|w| w[1] > w[0]), "{cores:?}");
 }
+
+/// Goal: `calibrate --recording` fits the product of a recorded cook with a probe (an emulated one
+/// of a product other than the nominal, its truth recorded): the initial temperature, the height
+/// and the contact within 10 % of the truth and within 3σ of their posteriors by 180 s; a cook
+/// without a probe is refused with the reason.
+#[test]
+fn a_recorded_cook_with_a_probe_calibrates_the_product() {
+    use hobtwin::live::emulator::EmulatorConfig;
+    use hobtwin::studies::calibrate_recording::{fit_recording, RecordingFitError};
+    let mut scene = common::shipped("burger-f2.toml");
+    scene.duration_s = 180.0;
+    let scenes = std::collections::BTreeMap::from([("burger-f2".to_string(), scene.clone())]);
+    let session = |probe: bool, name: &str| {
+        let config = EmulatorConfig {
+            vary: Some(0x5DEE_CE66_D1CE_4E5B),
+            probe,
+            noise_k: 0.2,
+            seed: 0x2545_F491_4F6C_DD1D,
+            ..EmulatorConfig::new(scene.clone(), "c1")
+        };
+        let path = common::temp_path(name);
+        hobtwin::sessions::emulated::write_session(&config, &path, "F2").unwrap();
+        hobtwin::sessions::recording::read_recording(&path).unwrap()
+    };
+    let recording = session(true, "calibrate-probe.mcap");
+    let fit = fit_recording(&recording, "c1", "", scenes.clone(), "burger-f2").unwrap();
+    let truth = fit.truth.expect("the emulated session records its truth");
+    let report = fit.report("calibrate-probe.mcap");
+    let e = &fit.estimate;
+    assert!(e.time_s >= 179.0 && e.fits >= 5, "{e:?}");
+    for (k, t) in [truth.initial_temperature_c, truth.height_m, truth.contact_factor]
+        .into_iter()
+        .enumerate()
+    {
+        let p = &e.parameters[k];
+        assert!(
+            (p.mean - t).abs() < 0.1 * t && (p.mean - t).abs() < 3.0 * p.std.max(1e-12),
+            "{}: {} ± {} against {t}\n{report}",
+            p.name,
+            p.mean,
+            p.std
+        );
+    }
+    assert!(report.contains("| height_m |"), "{report}");
+
+    let without = session(false, "calibrate-no-probe.mcap");
+    let refused = fit_recording(&without, "c1", "", scenes, "burger-f2").unwrap_err();
+    assert!(matches!(refused, RecordingFitError::NoProbe { .. }), "{refused}");
+    assert!(refused.to_string().contains("height"), "{refused}");
+}

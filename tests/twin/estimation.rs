@@ -1,6 +1,6 @@
 //! The estimator (issue #24) on emulated cooks of a product other than the nominal one.
 
-use hobtwin::estimation::{Estimate, Estimator, EstimatorConfig};
+use hobtwin::estimation::{Estimate, Estimator, EstimatorConfig, EstimatorStats};
 use hobtwin::live::emulator::{EmulatorConfig, HobEmulator, SentSample};
 use hobtwin::scene::{ProductPrior, Scene};
 
@@ -163,4 +163,224 @@ fn a_probe_recovers_the_initial_temperature_and_contact_by_two_minutes() {
             truth[k]
         );
     }
+}
+
+// The stress suite's part for the estimator: bad sensor data degrade the estimate gracefully.
+
+/// The estimate at the end of `samples` and the estimator's counters.
+fn follow_spoiled(
+    scene: &Scene,
+    samples: &[SentSample],
+    placed_s: f64,
+    probe_depth_m: Option<f64>,
+) -> (Estimate, EstimatorStats) {
+    let mut estimator = Estimator::new(scene, EstimatorConfig::for_scene(scene)).unwrap();
+    let mut placed = false;
+    for s in samples {
+        if !placed && s.source_time_s >= placed_s - 1e-9 {
+            estimator.place().unwrap();
+            placed = true;
+        }
+        if let (Some(c), Some(depth)) = (s.probe_c, probe_depth_m) {
+            estimator.add_probe(c, depth);
+        }
+        estimator.add_sample(s.source_time_s, s.pan_c, s.power_w).unwrap();
+    }
+    (estimator.estimate(None).unwrap(), estimator.stats())
+}
+
+const FAULTED_TRUTH: [f64; 5] = [10.0, 0.02, 1.1, 0.79, 1.0];
+
+/// A 300 s F2 cook of [`FAULTED_TRUTH`] followed as sent and as `spoil` leaves its samples (each
+/// with its time since placement, s; `None` drops it), with the height known (intervals narrow
+/// enough to see them widen) unless there is a probe: the truth's final core (°C), the clean
+/// estimate, the spoiled one and its counters.
+struct Spoiled {
+    truth_core_c: f64,
+    clean: Estimate,
+    spoiled: Estimate,
+    stats: EstimatorStats,
+}
+
+fn spoiled(probe: bool, mut spoil: impl FnMut(f64, SentSample) -> Option<SentSample>) -> Spoiled {
+    let (samples, placed, depth) = cook_with(FAULTED_TRUTH, 300.0, probe);
+    let mut ranges = SHIPPED;
+    if !probe {
+        ranges[1] = [0.02, 0.02];
+    }
+    let scene = burger(300.0, ranges);
+    let (clean, _) = follow_spoiled(&scene, &samples, placed, depth);
+    let kept: Vec<SentSample> = samples
+        .iter()
+        .filter_map(|s| spoil(s.source_time_s - placed, *s))
+        .collect();
+    let (spoiled, stats) = follow_spoiled(&scene, &kept, placed, depth);
+    Spoiled {
+        truth_core_c: samples.last().unwrap().core_c,
+        clean,
+        spoiled,
+        stats,
+    }
+}
+
+fn width(e: &Estimate) -> f64 {
+    e.core_high_c - e.core_low_c
+}
+
+impl Spoiled {
+    /// Finite, the interval holding the truth.
+    fn assert_sane(&self, what: &str) {
+        let (e, c) = (&self.spoiled, &self.clean);
+        assert!(
+            e.core_c.is_finite() && e.parameters.iter().all(|p| p.mean.is_finite() && p.std.is_finite()),
+            "{what}: {e:?}"
+        );
+        assert!(
+            (e.core_low_c..=e.core_high_c).contains(&self.truth_core_c),
+            "{what}: core {:.2} [{:.2}, {:.2}] against the truth's {:.2} (clean: {:.2} [{:.2}, {:.2}])",
+            e.core_c,
+            e.core_low_c,
+            e.core_high_c,
+            self.truth_core_c,
+            c.core_c,
+            c.core_low_c,
+            c.core_high_c
+        );
+    }
+
+    /// The core within `kelvin` of the clean estimate's, its interval at least `share` as wide.
+    fn assert_near_clean(&self, what: &str, kelvin: f64, share: f64) {
+        let (e, c) = (&self.spoiled, &self.clean);
+        assert!(
+            (e.core_c - c.core_c).abs() < kelvin,
+            "{what}: {:.2} vs clean {:.2}",
+            e.core_c,
+            c.core_c
+        );
+        assert!(
+            width(e) >= share * width(c),
+            "{what}: {:.2} K vs clean {:.2} K",
+            width(e),
+            width(c)
+        );
+    }
+}
+
+/// Goal: samples that go missing (a third of them at random, and a 20 s gap) leave the estimate
+/// near the clean one, its interval holding the truth and no narrower than the clean one's (within
+/// the 5 % its linearisation point moves).
+#[test]
+fn stress_dropped_samples_leave_the_estimate_near_the_clean_one() {
+    let mut rng = 0x9E37_79B9_7F4A_7C15_u64;
+    let (mut sent, mut kept) = (0, 0);
+    let run = spoiled(false, |since, s| {
+        rng ^= rng << 13;
+        rng ^= rng >> 7;
+        rng ^= rng << 17;
+        sent += 1;
+        let keep = since < 0.0 || (!rng.is_multiple_of(3) && !(150.0..170.0).contains(&since));
+        kept += usize::from(keep);
+        keep.then_some(s)
+    });
+    assert!(kept < sent * 4 / 5, "{kept} of {sent}");
+    run.assert_sane("dropouts");
+    run.assert_near_clean("dropouts", 1.0, 0.95);
+}
+
+/// Goal: spikes of the pan thermocouple (±80 K for one sample, every 37th) are refused as jumps
+/// the pan cannot make and counted; the estimate stays the clean one's within 1 K.
+#[test]
+fn stress_pan_spikes_are_refused_and_counted() {
+    let (mut k, mut spikes) = (0, 0);
+    let run = spoiled(false, |_, mut s| {
+        k += 1;
+        if k % 37 == 0 {
+            s.pan_c += if k % 2 == 0 { 80.0 } else { -80.0 };
+            spikes += 1;
+        }
+        Some(s)
+    });
+    assert_eq!(
+        run.stats.refused_pan_samples, spikes,
+        "every spike refused, nothing else"
+    );
+    run.assert_sane("spikes");
+    run.assert_near_clean("spikes", 1.0, 0.95);
+}
+
+/// Goal: a thermocouple stuck at one value for two minutes while the pan goes on cycling would
+/// mislead the energy balance; its repeats are refused as a stuck sensor's and counted, and the
+/// estimate is that of the cook without them: the interval holds the truth and is no narrower
+/// than the clean one's (within the 5 % its linearisation point moves).
+#[test]
+fn stress_a_stuck_thermocouple_is_taken_for_missing_samples() {
+    let mut stuck_at = None;
+    let run = spoiled(false, |since, mut s| {
+        if (120.0..240.0).contains(&since) {
+            s.pan_c = *stuck_at.get_or_insert(s.pan_c);
+        }
+        Some(s)
+    });
+    assert!(run.stats.stuck_pan_samples > 200, "{:?}", run.stats);
+    run.assert_sane("stuck");
+    run.assert_near_clean("stuck", 1.0, 0.95);
+}
+
+/// Goal: a probe that slips out of the burger (reading the kitchen air from 150 s) is refused
+/// reading by reading; what it told before holds the initial temperature and the contact within
+/// 10 % of the truth, and the interval holds the truth, no narrower than with the probe kept in.
+#[test]
+fn stress_a_probe_that_falls_out_is_refused() {
+    let run = spoiled(true, |since, mut s| {
+        if since >= 150.0 {
+            s.probe_c = s.probe_c.map(|_| 25.0);
+        }
+        Some(s)
+    });
+    assert!(run.stats.refused_probe_readings > 0, "{:?}", run.stats);
+    run.assert_sane("probe out");
+    for k in [0, 2] {
+        let p = &run.spoiled.parameters[k];
+        assert!(
+            (p.mean - FAULTED_TRUTH[k]).abs() < 0.1 * FAULTED_TRUTH[k],
+            "{}: {} ± {} against {}",
+            p.name,
+            p.mean,
+            p.std,
+            FAULTED_TRUTH[k]
+        );
+    }
+    run.assert_near_clean("probe out", f64::INFINITY, 1.0);
+}
+
+/// Goal: a thermocouple drifting off (+10 K over two minutes, within what the pan could do, so no
+/// gate refuses it) makes the data disagree with the model beyond their stated error: the fit
+/// widens its posterior (`error_inflation` > 1), the interval is wider than the clean one's, and
+/// nothing leaves the prior. (It does not correct the drift: the estimate is biased, the interval
+/// need not hold the truth; a +5 K drift is absorbed by a colder, less pressed product without
+/// widening; docs/model.md.)
+#[test]
+fn stress_a_drifting_thermocouple_widens_the_interval() {
+    let run = spoiled(false, |since, mut s| {
+        s.pan_c += 10.0 * ((since - 120.0) / 120.0).clamp(0.0, 1.0);
+        Some(s)
+    });
+    let e = &run.spoiled;
+    assert!(e.error_inflation > 1.0, "{e:?}");
+    assert!(
+        width(e) > width(&run.clean),
+        "{:.2} K vs clean {:.2} K",
+        width(e),
+        width(&run.clean)
+    );
+    let mut ranges = SHIPPED;
+    ranges[1] = [0.02, 0.02];
+    for (p, [lo, hi]) in e.parameters.iter().zip(ranges) {
+        assert!(
+            p.mean.is_finite() && p.std.is_finite() && (lo..=hi).contains(&p.mean),
+            "{p:?}"
+        );
+    }
+    // Between the coldest product of the prior and the pan's objective.
+    assert!((SHIPPED[0][0]..=140.0).contains(&e.core_c), "{e:?}");
 }

@@ -232,10 +232,18 @@ pub struct ServeArgs {
     /// both off.
     #[arg(long, default_value_t = 0.7)]
     admit_below_load: f64,
+    /// Estimate each product from its hob's pan and power (and probe): turns `[estimation]
+    /// enabled` on in every scene that has the section (otherwise each scene decides).
+    #[arg(long)]
+    estimate: bool,
 }
 
 pub async fn serve(args: ServeArgs) -> Result<()> {
-    let scenes = Scene::load_dir(&args.scene_dir)?;
+    let mut scenes = Scene::load_dir(&args.scene_dir)?;
+    if args.estimate {
+        let enabled = hobtwin::scene::enable_estimation(&mut scenes).map_err(|e| anyhow::anyhow!("--estimate: {e}"))?;
+        eprintln!("estimating the product in: {}", enabled.join(", "));
+    }
     let session = args.zenoh.options().open().await?;
     eprintln!(
         "serving hobs '{}' (scenes: {}; step {} s at {}×); Ctrl-C to stop",

@@ -76,6 +76,10 @@ struct OfflineReplayArgs {
     /// What drives the twin, as `serve --input`.
     #[arg(long, value_enum, default_value_t = InputChoice::Auto, requires = "replay")]
     input: InputChoice,
+    /// Estimate the product from the hob's pan and power (and a probe, if recorded), as `serve
+    /// --estimate`: turns `[estimation] enabled` on in every scene that has the section.
+    #[arg(long, requires = "replay")]
+    estimate: bool,
 }
 
 pub fn simulate(args: SimulateArgs) -> Result<()> {
@@ -133,7 +137,11 @@ fn simulate_replay(args: &SimulateArgs) -> Result<()> {
     let hob = recording
         .pick_hob(r.hob.as_deref())
         .with_context(|| format!("{}: choosing the hob (--hob)", path.display()))?;
-    let scenes = Scene::load_dir(&r.scene_dir)?;
+    let mut scenes = Scene::load_dir(&r.scene_dir)?;
+    if r.estimate {
+        let enabled = hobtwin::scene::enable_estimation(&mut scenes).map_err(|e| anyhow::anyhow!("--estimate: {e}"))?;
+        eprintln!("  estimating the product in: {}", enabled.join(", "));
+    }
     anyhow::ensure!(
         scenes.contains_key(&r.default_scene),
         "--default-scene '{}' is not in {}",
@@ -179,8 +187,25 @@ fn simulate_replay(args: &SimulateArgs) -> Result<()> {
 #[derive(clap::Args)]
 pub struct CalibrateArgs {
     /// Calibration file (TOML): the scene, the parameters with their ranges, the targets.
+    #[arg(long, required_unless_present = "recording", conflicts_with = "recording")]
+    config: Option<PathBuf>,
+    /// Instead: fit the product (initial temperature, height, contact, water, pan losses, with their
+    /// σ) to a recorded cook that carries a food probe (MCAP), by the estimator of `simulate
+    /// --replay --estimate` within the scene's `[estimation.prior]`.
     #[arg(long)]
-    config: PathBuf,
+    recording: Option<PathBuf>,
+    /// With --recording: the hob whose cook is fitted (default: the only hob in the file).
+    #[arg(long, requires = "recording")]
+    hob: Option<String>,
+    /// With --recording: the directory of scenes the cook's `placed` event names one of.
+    #[arg(long, default_value = "twin-config", requires = "recording")]
+    scene_dir: PathBuf,
+    /// With --recording: the scene of a `placed` event that names none.
+    #[arg(long, default_value = "burger-f2", requires = "recording")]
+    default_scene: String,
+    /// With --recording: the recorded keys' prefix.
+    #[arg(long, default_value = "", requires = "recording")]
+    prefix: String,
     /// Also write the report as Markdown to this file.
     #[arg(long)]
     markdown: Option<PathBuf>,
@@ -194,7 +219,10 @@ pub struct CalibrateArgs {
 }
 
 pub fn calibrate(args: CalibrateArgs) -> Result<()> {
-    let (mut config, scene) = CalibrationConfig::load(&args.config)?;
+    let Some(config_path) = args.config.clone() else {
+        return calibrate_recording(&args);
+    };
+    let (mut config, scene) = CalibrationConfig::load(&config_path)?;
     if let Some(n) = args.max_evaluations {
         config.max_evaluations = n;
     }
@@ -220,10 +248,41 @@ pub fn calibrate(args: CalibrateArgs) -> Result<()> {
     emit(&format!(
         "#### Calibration of {} ({})\n\n{report}",
         scene.name,
-        args.config.display()
+        config_path.display()
     ))?;
     if let Some(path) = args.markdown {
         std::fs::write(&path, report).with_context(|| format!("writing {}", path.display()))?;
+    }
+    Ok(())
+}
+
+/// `calibrate --recording`.
+fn calibrate_recording(args: &CalibrateArgs) -> Result<()> {
+    let path = args.recording.clone().expect("clap: --config or --recording");
+    let recording = read_recording(&path)?;
+    let hob = recording
+        .pick_hob(args.hob.as_deref())
+        .with_context(|| format!("{}: choosing the hob (--hob)", path.display()))?;
+    let scenes = Scene::load_dir(&args.scene_dir)?;
+    anyhow::ensure!(
+        scenes.contains_key(&args.default_scene),
+        "--default-scene '{}' is not in {}",
+        args.default_scene,
+        args.scene_dir.display()
+    );
+    eprintln!("fitting the product of hob {hob} to {}", path.display());
+    let fit = hobtwin::studies::calibrate_recording::fit_recording(
+        &recording,
+        &hob,
+        &args.prefix,
+        scenes,
+        &args.default_scene,
+    )
+    .with_context(|| format!("calibrating to {}", path.display()))?;
+    let report = fit.report(&path.display().to_string());
+    emit(&report)?;
+    if let Some(markdown) = &args.markdown {
+        std::fs::write(markdown, &report).with_context(|| format!("writing {}", markdown.display()))?;
     }
     Ok(())
 }

@@ -12,67 +12,24 @@
 
 use std::collections::{BTreeMap, HashMap};
 use std::sync::{Arc, Mutex};
-use std::time::Instant;
 
 use crate::doneness::{
     DonenessReport, DonenessState, DonenessTracker, Forecast, ForecastBy, ForecastEngine, PendingForecast,
 };
 use crate::live::forecast_pool::ForecastPool;
-use crate::live::payload::{Event, EventKind, PanTemperature, Power, Setpoint, SourceClock};
+use crate::live::payload::{EstimatedProduct, Event, EventKind};
 use crate::physics::material::ZERO_CELSIUS_K;
 use crate::scene::Scene;
 use crate::twin::{Inputs, Model, Outputs, Twin};
 
+mod inbox;
+pub use inbox::{HobInbox, HobInput, InputTopic, KEPT_REJECTIONS, MAX_INPUT_GAP_S, MAX_QUEUED_INPUTS};
 mod column_engine;
 use column_engine::ColumnEngine;
+mod estimating;
+use estimating::EstimationTrack;
 mod replay;
 pub use replay::{replay_hob, ReplayTally};
-
-/// A sample more than this after the twin's time is refused (s): a hob's clock does not jump,
-/// and catching up an hour would stall every twin of the service. A `reset` event restarts.
-pub const MAX_INPUT_GAP_S: f64 = 3600.0;
-
-/// At most this many inputs wait for one hob between two steps; more are refused.
-pub const MAX_QUEUED_INPUTS: usize = 100_000;
-
-/// Reasons of refused inputs kept (and logged) per hob between two steps; the rest are counted.
-pub const KEPT_REJECTIONS: usize = 16;
-
-/// The input topics of a hob, `hob/{id}/<suffix>`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum InputTopic {
-    PanTemperature,
-    Power,
-    Setpoint,
-    Event,
-}
-
-impl InputTopic {
-    pub const ALL: [InputTopic; 4] = [
-        InputTopic::PanTemperature,
-        InputTopic::Power,
-        InputTopic::Setpoint,
-        InputTopic::Event,
-    ];
-
-    /// The key after `hob/{id}/`.
-    pub fn suffix(self) -> &'static str {
-        match self {
-            InputTopic::PanTemperature => "pan/temperature",
-            InputTopic::Power => "power",
-            InputTopic::Setpoint => "setpoint",
-            InputTopic::Event => "event",
-        }
-    }
-
-    /// The hob id and input topic of `{prefix}hob/{id}/<suffix>`.
-    pub fn parse_key<'a>(prefix: &str, key: &'a str) -> Option<(&'a str, InputTopic)> {
-        let rest = key.strip_prefix(prefix)?.strip_prefix("hob/")?;
-        let (id, suffix) = rest.split_once('/')?;
-        let topic = InputTopic::ALL.into_iter().find(|t| t.suffix() == suffix)?;
-        Some((id, topic))
-    }
-}
 
 /// `--input`: what drives the twins.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
@@ -107,106 +64,6 @@ pub enum InputMode {
     MeasuredPan,
     /// Power only: the scene's pan is simulated, heated by the measured power from switch-on.
     MeasuredPower,
-}
-
-/// A validated input.
-#[derive(Debug, Clone, PartialEq)]
-pub enum HobInput {
-    Pan { temperature_c: f64, source_time_s: f64 },
-    Power { power_w: f64, source_time_s: f64 },
-    Event(Event),
-}
-
-/// What arrived for one hob since the last step, validated as it arrived: the sensor streams'
-/// source times must increase (a `reset` event restarts them).
-#[derive(Debug, Default)]
-pub struct HobInbox {
-    pub inputs: Vec<HobInput>,
-    /// Inputs refused since the last [`HobInbox::take`].
-    pub rejected: u64,
-    /// `"{key}: {reason}"` of the latest refused inputs, at most [`KEPT_REJECTIONS`]: a flood of
-    /// bad messages is counted in full, but neither its reasons nor its log lines grow without
-    /// bound.
-    pub rejections: Vec<String>,
-    pub last_input: Option<Instant>,
-    pan_clock: SourceClock,
-    power_clock: SourceClock,
-}
-
-impl HobInbox {
-    /// Validates `bytes` from `topic` and queues it, or files the reason it was refused.
-    pub fn file(&mut self, topic: InputTopic, key: &str, bytes: &[u8]) {
-        self.last_input = Some(Instant::now());
-        if let Err(reason) = self.try_file(topic, bytes) {
-            self.rejected += 1;
-            if self.rejections.len() < KEPT_REJECTIONS {
-                tracing::warn!(key, %reason, "input rejected");
-            } else {
-                self.rejections.remove(0);
-            }
-            self.rejections.push(format!("{key}: {reason}"));
-        }
-    }
-
-    fn try_file(&mut self, topic: InputTopic, bytes: &[u8]) -> Result<(), String> {
-        if self.inputs.len() >= MAX_QUEUED_INPUTS {
-            return Err(format!("more than {MAX_QUEUED_INPUTS} inputs wait for one step"));
-        }
-        let input = match topic {
-            InputTopic::PanTemperature => {
-                let p = PanTemperature::parse(bytes).map_err(|e| e.to_string())?;
-                self.pan_clock.accept(p.source_time_s).map_err(|e| e.to_string())?;
-                HobInput::Pan {
-                    temperature_c: p.temperature_c,
-                    source_time_s: p.source_time_s,
-                }
-            }
-            InputTopic::Power => {
-                let p = Power::parse(bytes).map_err(|e| e.to_string())?;
-                self.power_clock.accept(p.source_time_s).map_err(|e| e.to_string())?;
-                HobInput::Power {
-                    power_w: p.power_w,
-                    source_time_s: p.source_time_s,
-                }
-            }
-            InputTopic::Setpoint => {
-                // For the hob's controller; validated so that a bad one is reported.
-                Setpoint::parse_target_c(bytes).map_err(|e| e.to_string())?;
-                return Ok(());
-            }
-            InputTopic::Event => {
-                let e = Event::parse(bytes).map_err(|e| e.to_string())?;
-                if e.event == EventKind::Reset {
-                    self.pan_clock.reset();
-                    self.power_clock.reset();
-                }
-                HobInput::Event(e)
-            }
-        };
-        self.inputs.push(input);
-        Ok(())
-    }
-
-    /// Appends what arrived after this (from a later [`HobInbox::take`]).
-    pub fn absorb(&mut self, later: HobInbox) {
-        self.inputs.extend(later.inputs);
-        self.rejected += later.rejected;
-        self.rejections.extend(later.rejections);
-        let excess = self.rejections.len().saturating_sub(KEPT_REJECTIONS);
-        self.rejections.drain(..excess);
-        self.last_input = later.last_input.or(self.last_input);
-    }
-
-    /// Takes what arrived, keeping the source clocks.
-    pub fn take(&mut self) -> HobInbox {
-        HobInbox {
-            inputs: std::mem::take(&mut self.inputs),
-            rejected: std::mem::take(&mut self.rejected),
-            rejections: std::mem::take(&mut self.rejections),
-            last_input: self.last_input.take(),
-            ..HobInbox::default()
-        }
-    }
 }
 
 /// Models built once per (scene, mode) and shared by every twin of it, across threads.
@@ -268,13 +125,15 @@ pub struct DriverContext {
 }
 
 /// One step of a twin: its outputs and the source time of the driving sample it used.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct DriverStep {
     pub outputs: Outputs,
     /// The hob's clock of the sample held over the step (s).
     pub source_time_s: f64,
     /// Doneness after the step (for a placed product).
     pub doneness: Option<DonenessReport>,
+    /// The estimated product after the step, where the scene asks for estimation.
+    pub estimate: Option<EstimatedProduct>,
 }
 
 /// One hob's twin and the state of its input stream.
@@ -310,6 +169,9 @@ pub struct HobDriver {
     pub late_forecasts: u64,
     /// The column engine of this cook, where the scene asks for it.
     column: ColumnEngine,
+    /// The estimator of this cook, where the scene asks for it, and its latest estimate.
+    estimation: EstimationTrack,
+    estimate: Option<EstimatedProduct>,
     pub rejected: u64,
     pub last_rejection: Option<String>,
 }
@@ -348,6 +210,8 @@ impl HobDriver {
             late_policy: LateForecasts::Wait,
             late_forecasts: 0,
             column: ColumnEngine::Unbuilt,
+            estimation: EstimationTrack::default(),
+            estimate: None,
             rejected: 0,
             last_rejection: None,
         }
@@ -359,6 +223,16 @@ impl HobDriver {
 
     pub fn mode(&self) -> InputMode {
         self.mode
+    }
+
+    /// The latest estimate of the product, where the scene asks for estimation.
+    pub fn estimate(&self) -> Option<&EstimatedProduct> {
+        self.estimate.as_ref()
+    }
+
+    /// Where the estimation of this cook stands (`None`: the scene does not ask for it).
+    pub fn estimation_status(&self) -> Option<String> {
+        self.estimation.status()
     }
 
     /// Why the twin is not running, if it is not.
@@ -427,6 +301,7 @@ impl HobDriver {
                 if ctx.input == InputChoice::Power {
                     return;
                 }
+                self.estimation.pan(temperature_c, source_time_s);
                 if self.mode == InputMode::MeasuredPan && self.twin.is_some() {
                     self.drive(source_time_s, temperature_c, ctx, steps);
                 } else {
@@ -437,6 +312,7 @@ impl HobDriver {
                 if ctx.input == InputChoice::Pan {
                     return;
                 }
+                self.estimation.power(power_w, source_time_s);
                 let power_driven = match ctx.input {
                     InputChoice::Auto => self.pan.is_none(),
                     _ => true,
@@ -452,6 +328,9 @@ impl HobDriver {
                     self.power = Some((power_w, source_time_s));
                 }
             }
+            HobInput::Probe {
+                temperature_c, depth_m, ..
+            } => self.estimation.probe(temperature_c, depth_m),
             HobInput::Event(event) => self.event(event, ctx, steps),
         }
     }
@@ -537,10 +416,15 @@ impl HobDriver {
                 self.reached_s = to_s;
                 self.step_error = None;
                 let doneness = self.follow_doneness(&inputs, to_s);
+                self.estimate = match (&doneness, self.twin.as_ref()) {
+                    (Some(d), Some(twin)) => self.estimation.estimate(twin, d.now.cold_spot_c),
+                    _ => None,
+                };
                 steps.push(DriverStep {
                     outputs,
                     source_time_s,
                     doneness,
+                    estimate: self.estimate.clone(),
                 });
                 true
             }
@@ -662,6 +546,8 @@ impl HobDriver {
         self.pending = None;
         self.forecast_due_s = f64::NEG_INFINITY;
         self.column = ColumnEngine::Unbuilt;
+        self.estimation = EstimationTrack::default();
+        self.estimate = None;
         self.removed = removed;
     }
 
@@ -674,6 +560,14 @@ impl HobDriver {
         match event.event {
             EventKind::Placed => {
                 let name = event.scene.clone().unwrap_or_else(|| ctx.default_scene.clone());
+                if name.contains(['/', '\\']) || name.starts_with('.') {
+                    self.reject(format!(
+                        "event placed: scene '{name}' looks like a path; a placed event names a scene of the service's \
+                         scene directory (known: {})",
+                        ctx.scenes.keys().cloned().collect::<Vec<_>>().join(", ")
+                    ));
+                    return;
+                }
                 let Some(scene) = ctx.scenes.get(&name) else {
                     self.reject(format!(
                         "event placed: unknown scene '{name}' (known: {})",
@@ -717,6 +611,7 @@ impl HobDriver {
                         let mut tracker = DonenessTracker::new(&scene.doneness, twin);
                         tracker.update(twin);
                         self.doneness = Some(tracker);
+                        self.estimation.place(scene);
                         self.forecast = None;
                         self.pending = None;
                         self.forecast_due_s = f64::NEG_INFINITY;
@@ -741,6 +636,7 @@ impl HobDriver {
                 if resting || rest_s <= 0.0 || twin.remove_product().is_err() {
                     self.end_cook(true);
                 } else {
+                    self.estimation.end("the product came off the pan".into());
                     // The forecast now is the rest's.
                     self.pending = None;
                     self.forecast_due_s = f64::NEG_INFINITY;
@@ -766,6 +662,8 @@ impl HobDriver {
                         self.pending = None;
                         self.forecast_due_s = f64::NEG_INFINITY;
                         self.column.distrust();
+                        self.estimation
+                            .end("the estimator does not follow a turned product yet".into());
                     }
                     Err(e) => self.reject(format!("event flipped: {e}")),
                 }

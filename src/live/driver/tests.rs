@@ -164,3 +164,132 @@ fn the_column_engine_publishes_its_check_with_every_forecast() {
         published.iter().map(|f| f.check).collect::<Vec<_>>()
     );
 }
+
+/// The messages of an emulated cook of `scene` with a probe: (key, payload) in order.
+fn emulated_cook(scene: &crate::scene::Scene) -> Vec<(String, Vec<u8>)> {
+    use crate::live::emulator::{EmulatorConfig, HobEmulator};
+    let config = EmulatorConfig {
+        vary: Some(3),
+        probe: true,
+        noise_k: 0.2,
+        seed: 0x2545_F491_4F6C_DD1D,
+        ..EmulatorConfig::new(scene.clone(), "h1")
+    };
+    let mut hob = HobEmulator::new(&config).unwrap();
+    let mut out = Vec::new();
+    while let Some(messages) = hob.sample().unwrap() {
+        for m in messages {
+            out.push((m.topic.key("", "h1"), m.payload));
+        }
+        hob.advance(config.sample_interval_s).unwrap();
+    }
+    out
+}
+
+/// Goal: a scene with `[estimation] enabled` gets the estimator in the driver: the probe's
+/// readings are taken, the steps carry an estimate once fitted, and the status says it runs; a
+/// hob first heard mid-preheat gets none, and the status says why.
+#[test]
+fn the_driver_estimates_the_product_where_the_scene_asks() {
+    let mut scene =
+        crate::scene::Scene::load(concat!(env!("CARGO_MANIFEST_DIR"), "/twin-config/burger-f2.toml")).unwrap();
+    scene.duration_s = 90.0;
+    scene.estimation.as_mut().unwrap().enabled = true;
+    let messages = emulated_cook(&scene);
+    let context = DriverContext {
+        scenes: Arc::new(BTreeMap::from([("burger-f2".to_string(), scene.clone())])),
+        default_scene: "burger-f2".into(),
+        input: InputChoice::Auto,
+        step_s: 1.0,
+        models: Default::default(),
+        forecast_interval_s: Some(0.0),
+        forecasts: None,
+        late_forecasts: LateForecasts::Wait,
+    };
+    let follow = |skip: usize| {
+        let mut inbox = HobInbox::default();
+        let mut driver = HobDriver::new("burger-f2");
+        let (mut estimated, mut statuses) = (Vec::new(), Vec::<String>::new());
+        for (key, bytes) in messages.iter().skip(skip).filter(|(k, _)| k.starts_with("hob/")) {
+            let (_, topic) = InputTopic::parse_key("", key).expect("a hob key");
+            inbox.file(topic, key, bytes);
+            let arrived = inbox.take();
+            assert_eq!(arrived.rejected, 0, "{:?}", arrived.rejections);
+            for step in driver.apply(arrived.inputs, &context) {
+                estimated.extend(step.estimate);
+            }
+            if let Some(status) = driver.estimation_status() {
+                if statuses.last() != Some(&status)
+                    && !(status.starts_with("running") && statuses.last().is_some_and(|s| s.starts_with("running")))
+                {
+                    statuses.push(status);
+                }
+            }
+        }
+        (estimated, statuses, driver.rejected)
+    };
+    let (estimated, statuses, rejected) = follow(0);
+    assert_eq!(rejected, 0);
+    let last = estimated.last().expect("estimates on the steps");
+    assert!(
+        last.fits >= 2 && last.core_low_c < last.core_c && last.core_c < last.core_high_c,
+        "{last:?}"
+    );
+    assert!(last.forecast_made_at_s.is_some(), "a forecast after the fits: {last:?}");
+    assert_eq!(last.parameters.len(), 5);
+    assert!(statuses[0].starts_with("running"), "{statuses:?}");
+    assert_eq!(
+        statuses.last().map(String::as_str),
+        Some("stopped: the product came off the pan")
+    );
+    // From the middle of the preheat: the estimator's reference pan cannot start there.
+    let (estimated, statuses, _) = follow(messages.len() / 8);
+    assert!(estimated.is_empty());
+    assert!(statuses.len() == 1 && statuses[0].contains("switch-on"), "{statuses:?}");
+}
+
+/// Goal: a `placed` event naming a path (`../../etc/passwd`, an absolute one) is refused with a
+/// reason the status carries, and no twin starts; the scene is looked up only among those loaded
+/// from the scene directory.
+#[test]
+fn a_placed_event_naming_a_path_is_refused() {
+    let scene = crate::scene::Scene::load(concat!(env!("CARGO_MANIFEST_DIR"), "/twin-config/burger-f2.toml")).unwrap();
+    let context = DriverContext {
+        scenes: Arc::new(BTreeMap::from([("burger-f2".to_string(), scene)])),
+        default_scene: "burger-f2".into(),
+        input: InputChoice::Auto,
+        step_s: 1.0,
+        models: Default::default(),
+        forecast_interval_s: Some(0.0),
+        forecasts: None,
+        late_forecasts: LateForecasts::Wait,
+    };
+    for (k, named) in ["../../etc/passwd", "/etc/passwd", "..", "burger-f2/../../x"]
+        .into_iter()
+        .enumerate()
+    {
+        let mut driver = HobDriver::new("burger-f2");
+        let placed = HobInput::Event(crate::live::payload::Event {
+            event: crate::live::payload::EventKind::Placed,
+            scene: Some(named.into()),
+            source_time_s: 0.0,
+        });
+        let steps = driver.apply(
+            vec![
+                HobInput::Pan {
+                    temperature_c: 140.0,
+                    source_time_s: 0.0,
+                },
+                placed,
+            ],
+            &context,
+        );
+        assert!(steps.is_empty() && driver.twin().is_none(), "{named}: no twin");
+        assert_eq!(driver.rejected, 1, "{named} ({k})");
+        let reason = driver.last_rejection.clone().unwrap();
+        assert!(
+            reason.contains(named) && reason.contains("looks like a path"),
+            "{reason}"
+        );
+    }
+}

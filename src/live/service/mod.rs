@@ -150,6 +150,10 @@ pub struct Status {
     #[serde(deserialize_with = "nan_if_null")]
     pub real_time_factor: f64,
     pub scene: String,
+    /// Where the estimation of the product stands, where its scene asks for it (issue #24):
+    /// `running (N fits)`, or `stopped: <why>`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub estimation: Option<String>,
     /// The serving process's Zenoh session id: one per twin, so a fleet can tell who serves a hob.
     pub service: String,
 }
@@ -291,6 +295,9 @@ pub struct StateSnapshot<'a> {
     #[serde(skip_serializing_if = "Option::is_none")]
     /// The twin's outputs now (not-modelled quantities as null).
     pub outputs: Option<Outputs>,
+    /// The estimated product, where the scene asks for estimation (as on the doneness topic).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub estimate: Option<&'a crate::live::payload::EstimatedProduct>,
     pub fields: Vec<NodeSample>,
 }
 
@@ -662,6 +669,7 @@ fn status_of(hob: &HobTwin, service: &str, now_s: f64, stale_after_s: f64, overr
         queued_inputs: hob.backlog.len() as u64,
         real_time_factor: factor,
         scene: driver.scene.clone(),
+        estimation: driver.estimation_status(),
         service: service.to_string(),
     }
 }

@@ -75,6 +75,7 @@ pub(super) async fn publish_refused(
             queued_inputs: 0,
             real_time_factor: f64::NAN,
             scene: config.default_scene.clone(),
+            estimation: None,
             service: service.clone(),
         };
         put_json(session, config.key(&format!("twin/{id}/status")), &status).await;
@@ -170,10 +171,9 @@ pub fn prediction_payloads(step: &DriverStep) -> Vec<(&'static str, Vec<u8>)> {
         }),
     )];
     if let Some(report) = &step.doneness {
-        out.push((
-            "doneness",
-            json(&crate::live::payload::Doneness::new(report, step.source_time_s)),
-        ));
+        let mut doneness = crate::live::payload::Doneness::new(report, step.source_time_s);
+        doneness.estimate = step.estimate.clone();
+        out.push(("doneness", json(&doneness)));
     }
     if let (Some(weight_loss_pct), Some(evap_loss_pct), Some(drip_loss_pct)) =
         (o.weight_loss_pct, o.evap_loss_pct, o.drip_loss_pct)
@@ -247,6 +247,7 @@ pub(super) async fn answer_query(
             scene: &hob.driver.scene,
             status: &status,
             outputs: twin.map(|t| t.outputs()),
+            estimate: hob.driver.estimate(),
             fields: twin.map_or(Vec::new(), |t| t.snapshot()),
         };
         match serde_json::to_vec(&snapshot) {

@@ -93,17 +93,10 @@ pub(super) async fn step_all(
                     let had_twin = driver.twin().is_some();
                     let began = Instant::now();
                     let deadline = began + Duration::from_secs_f64(share_s);
-                    let (steps, backlog, input_cost_s) = driver.apply_until(inputs, &context, deadline);
+                    let (mut steps, backlog, input_cost_s) = driver.apply_until(inputs, &context, deadline);
                     let apply_s = had_twin.then(|| began.elapsed().as_secs_f64());
                     let newly = (driver.rejected - rejected, driver.late_forecasts - late);
-                    (
-                        id,
-                        driver,
-                        steps.last().copied(),
-                        newly,
-                        (apply_s, input_cost_s),
-                        backlog,
-                    )
+                    (id, driver, steps.pop(), newly, (apply_s, input_cost_s), backlog)
                 })
                 .collect::<Vec<_>>()
         })
