@@ -40,11 +40,25 @@ impl SessionOptions {
         )
     }
 
-    /// Opens the session.
+    /// Opens the session. A refused connection says where to look: zenoh gives the reason (an
+    /// unknown certificate authority, a missing client certificate, a wrong password) only in the
+    /// warning it logs just before.
     pub async fn open(&self) -> Result<zenoh::Session, LiveError> {
-        zenoh::open(self.config()?)
-            .await
-            .map_err(|e| LiveError::zenoh("opening the zenoh session", e))
+        let config = self.config()?;
+        let secured = self.config_file.is_some() || self.connect.iter().any(|e| e.starts_with("tls/"));
+        zenoh::open(config).await.map_err(|e| {
+            let what = match (&self.config_file, secured) {
+                (Some(f), _) => format!(
+                    "opening the zenoh session of {} (a refused connection: the warning above gives zenoh's reason, \
+                     e.g. a certificate not of the router's CA, no client certificate, a wrong user or password; \
+                     docs/security.md)",
+                    f.display()
+                ),
+                (None, true) => "opening the zenoh session (a refused TLS connection: see the warning above)".into(),
+                (None, false) => "opening the zenoh session".into(),
+            };
+            LiveError::zenoh(what, e)
+        })
     }
 }
 

@@ -329,12 +329,21 @@ pub async fn serve(args: ServeArgs) -> Result<()> {
     Ok(())
 }
 
-pub async fn router(listen: String) -> Result<()> {
-    let config = session_config_with_mode(Some("router"), &[], std::slice::from_ref(&listen), None)?;
+pub async fn router(listen: Option<String>, file: Option<PathBuf>) -> Result<()> {
+    let listen: Vec<String> = match (listen, &file) {
+        (Some(l), _) => vec![l],
+        (None, Some(_)) => Vec::new(),
+        (None, None) => vec!["tcp/127.0.0.1:7447".into()],
+    };
+    let config = session_config_with_mode(Some("router"), &[], &listen, file.as_deref())?;
+    let on = match (&file, listen.is_empty()) {
+        (Some(f), true) => format!("the endpoints of {}", f.display()),
+        _ => listen.join(", "),
+    };
     let session = zenoh::open(config)
         .await
-        .map_err(|e| anyhow::anyhow!("opening the zenoh router on {listen}: {e}"))?;
-    eprintln!("zenoh router on {listen}; Ctrl-C to stop");
+        .map_err(|e| anyhow::anyhow!("opening the zenoh router on {on}: {e}"))?;
+    eprintln!("zenoh router on {on}; Ctrl-C to stop");
     shutdown_signal().await;
     Ok(close(&session).await?)
 }

@@ -38,9 +38,13 @@ enum Command {
     Emulate(emulate::EmulateArgs),
     /// A Zenoh router in this process (for a fleet without zenohd), until Ctrl-C or SIGTERM.
     Router {
-        /// Endpoint to listen on.
-        #[arg(long, default_value = "tcp/127.0.0.1:7447")]
-        listen: String,
+        /// Endpoint to listen on (default tcp/127.0.0.1:7447, or the configuration file's).
+        #[arg(long)]
+        listen: Option<String>,
+        /// A zenoh configuration file (JSON5), e.g. twin-config/zenoh/router.json5: mutual TLS,
+        /// user/password authentication and access control (docs/security.md).
+        #[arg(long)]
+        zenoh_config: Option<std::path::PathBuf>,
     },
     /// Record Zenoh traffic (the hobs' inputs and the twins' outputs) to an MCAP file, until
     /// Ctrl-C, SIGTERM or --duration; the file is readable up to its last flush if killed.
@@ -108,7 +112,7 @@ fn run(command: Command) -> Result<()> {
         Command::Demo(args) => runtime()?.block_on(live::demo(args)),
         Command::Serve(args) => runtime()?.block_on(live::serve(args)),
         Command::Emulate(args) => runtime()?.block_on(emulate::emulate(args)),
-        Command::Router { listen } => runtime()?.block_on(live::router(listen)),
+        Command::Router { listen, zenoh_config } => runtime()?.block_on(live::router(listen, zenoh_config)),
         Command::Record(args) => runtime()?.block_on(sessions::record(args)),
         Command::Replay(args) => runtime()?.block_on(sessions::replay(args)),
         Command::View(args) => runtime()?.block_on(sessions::view(args)),
