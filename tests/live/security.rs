@@ -154,16 +154,22 @@ async fn the_secured_fleet_lets_each_party_do_only_its_part() {
     );
     assert!(twin2.lock().unwrap().is_empty(), "hob2's twin sees nothing");
 
-    // The state queryable: the dashboard may ask, hob2 may not ask about hob1.
+    // The state queryable: the dashboard may ask, hob2 may not ask about hob1. Asked up to three
+    // times: on a loaded machine the service's loop can answer late (a denied query ends at once).
     let replies = |session: zenoh::Session| async move {
-        let got = session
-            .get("twin/hob1/state")
-            .timeout(Duration::from_secs(2))
-            .await
-            .unwrap();
         let mut n = 0;
-        while let Ok(reply) = got.recv_async().await {
-            n += usize::from(reply.result().is_ok());
+        for _ in 0..3 {
+            let got = session
+                .get("twin/hob1/state")
+                .timeout(Duration::from_secs(5))
+                .await
+                .unwrap();
+            while let Ok(reply) = got.recv_async().await {
+                n += usize::from(reply.result().is_ok());
+            }
+            if n > 0 {
+                break;
+            }
         }
         n
     };
