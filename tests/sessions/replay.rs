@@ -46,9 +46,9 @@ fn time_of(data: &[u8]) -> f64 {
 /// with the doneness forecasts and the estimator of the product on (`--estimate`).
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn replay_twin_record_round_trip_matches_simulate_replay() {
-    // 30×: the estimator's fits hold a step up to about 0.3 s; faster, most steps would share a
-    // tick and only its newest is published.
-    let rate = 30.0;
+    // 20×: the estimator's fits hold a step up to about 0.3 s; faster, most steps would share a
+    // tick and only its newest is published (at 30× a fresh-clone run published 493 of 660).
+    let rate = 20.0;
     let (a, b) = common::session_pair().await;
     let prefix = "t-rt/";
     let mut scene = common::shipped("burger-f2.toml");
