@@ -165,6 +165,20 @@ fn the_column_engine_publishes_its_check_with_every_forecast() {
     );
 }
 
+/// A context of `scene` alone (as burger-f2), 1 s steps, no forecasts.
+fn burger_context(scene: crate::scene::Scene) -> DriverContext {
+    DriverContext {
+        scenes: Arc::new(BTreeMap::from([("burger-f2".to_string(), scene)])),
+        default_scene: "burger-f2".into(),
+        input: InputChoice::Auto,
+        step_s: 1.0,
+        models: Default::default(),
+        forecast_interval_s: Some(0.0),
+        forecasts: None,
+        late_forecasts: LateForecasts::Wait,
+    }
+}
+
 /// The messages of an emulated cook of `scene` with a probe: (key, payload) in order.
 fn emulated_cook(scene: &crate::scene::Scene) -> Vec<(String, Vec<u8>)> {
     use crate::live::emulator::{EmulatorConfig, HobEmulator};
@@ -196,16 +210,7 @@ fn the_driver_estimates_the_product_where_the_scene_asks() {
     scene.duration_s = 90.0;
     scene.estimation.as_mut().unwrap().enabled = true;
     let messages = emulated_cook(&scene);
-    let context = DriverContext {
-        scenes: Arc::new(BTreeMap::from([("burger-f2".to_string(), scene.clone())])),
-        default_scene: "burger-f2".into(),
-        input: InputChoice::Auto,
-        step_s: 1.0,
-        models: Default::default(),
-        forecast_interval_s: Some(0.0),
-        forecasts: None,
-        late_forecasts: LateForecasts::Wait,
-    };
+    let context = burger_context(scene.clone());
     let follow = |skip: usize| {
         let mut inbox = HobInbox::default();
         let mut driver = HobDriver::new("burger-f2");
@@ -254,16 +259,7 @@ fn the_driver_estimates_the_product_where_the_scene_asks() {
 #[test]
 fn a_placed_event_naming_a_path_is_refused() {
     let scene = crate::scene::Scene::load(concat!(env!("CARGO_MANIFEST_DIR"), "/twin-config/burger-f2.toml")).unwrap();
-    let context = DriverContext {
-        scenes: Arc::new(BTreeMap::from([("burger-f2".to_string(), scene)])),
-        default_scene: "burger-f2".into(),
-        input: InputChoice::Auto,
-        step_s: 1.0,
-        models: Default::default(),
-        forecast_interval_s: Some(0.0),
-        forecasts: None,
-        late_forecasts: LateForecasts::Wait,
-    };
+    let context = burger_context(scene);
     for (k, named) in ["../../etc/passwd", "/etc/passwd", "..", "burger-f2/../../x"]
         .into_iter()
         .enumerate()
