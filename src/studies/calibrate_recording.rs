@@ -7,13 +7,11 @@
 //! and the power alone the burger's height is not observable within a cook (docs/model.md, "the
 //! product in the pan"), so a hob-only fit would return the prior for it.
 
-use std::collections::BTreeMap;
-use std::sync::Arc;
-
-use crate::live::driver::{replay_hob, DriverContext, InputChoice, InputTopic, LateForecasts};
+use crate::live::driver::{replay_hob, DriverContext, InputTopic};
 use crate::live::payload::{EstimatedProduct, TruthProduct};
 use crate::scene::Scene;
 use crate::sessions::recording::Recording;
+use std::collections::BTreeMap;
 
 /// Why a recorded cook could not be fitted.
 #[derive(Debug, thiserror::Error)]
@@ -68,17 +66,8 @@ pub fn fit_recording(
             e.enabled = true;
         }
     }
-    let context = DriverContext {
-        scenes: Arc::new(scenes),
-        default_scene: default_scene.to_string(),
-        input: InputChoice::Auto,
-        step_s: 1.0,
-        models: Default::default(),
-        // The estimate is what is fitted: no doneness forecasts.
-        forecast_interval_s: Some(0.0),
-        forecasts: None,
-        late_forecasts: LateForecasts::Wait,
-    };
+    // The estimate is what is fitted: no doneness forecasts.
+    let context = DriverContext::offline(scenes, default_scene);
     let (mut last, mut scene, mut estimation) = (None, None, None);
     let (tally, _) = replay_hob(
         messages.iter().map(|m| (&*m.topic, m.log_time_ns, m.data.as_slice())),

@@ -124,6 +124,23 @@ pub struct DriverContext {
     pub late_forecasts: LateForecasts,
 }
 
+impl DriverContext {
+    /// An offline context of `scenes`: the input chosen from what the hob publishes, 1 s steps, no
+    /// doneness forecasts, no forecast threads (an estimator's or a test's replay).
+    pub fn offline(scenes: BTreeMap<String, Scene>, default_scene: &str) -> DriverContext {
+        DriverContext {
+            scenes: Arc::new(scenes),
+            default_scene: default_scene.to_string(),
+            input: InputChoice::Auto,
+            step_s: 1.0,
+            models: ModelCache::default(),
+            forecast_interval_s: Some(0.0),
+            forecasts: None,
+            late_forecasts: LateForecasts::Wait,
+        }
+    }
+}
+
 /// One step of a twin: its outputs and the source time of the driving sample it used.
 #[derive(Debug, Clone, PartialEq)]
 pub struct DriverStep {

@@ -167,16 +167,7 @@ fn the_column_engine_publishes_its_check_with_every_forecast() {
 
 /// A context of `scene` alone (as burger-f2), 1 s steps, no forecasts.
 fn burger_context(scene: crate::scene::Scene) -> DriverContext {
-    DriverContext {
-        scenes: Arc::new(BTreeMap::from([("burger-f2".to_string(), scene)])),
-        default_scene: "burger-f2".into(),
-        input: InputChoice::Auto,
-        step_s: 1.0,
-        models: Default::default(),
-        forecast_interval_s: Some(0.0),
-        forecasts: None,
-        late_forecasts: LateForecasts::Wait,
-    }
+    DriverContext::offline(BTreeMap::from([("burger-f2".to_string(), scene)]), "burger-f2")
 }
 
 /// The messages of an emulated cook of `scene` with a probe: (key, payload) in order.
