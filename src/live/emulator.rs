@@ -133,7 +133,7 @@ pub struct HobMessage {
 }
 
 /// Where an emulated hob's message goes.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum HobTopic {
     /// What the hob publishes, `hob/{id}/<suffix>`.
     Hob(&'static str),
@@ -392,6 +392,7 @@ async fn emulate(session: &Session, config: EmulatorConfig, shutdown: Shutdown) 
     let mut ticker = tokio::time::interval(period);
     ticker.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
     let start = std::time::Instant::now();
+    let mut keys: std::collections::HashMap<HobTopic, zenoh::key_expr::KeyExpr<'static>> = Default::default();
     tokio::pin!(shutdown);
     loop {
         tokio::select! {
@@ -405,7 +406,19 @@ async fn emulate(session: &Session, config: EmulatorConfig, shutdown: Shutdown) 
             _ = ticker.tick() => {
                 let Some(messages) = hob.sample()? else { break };
                 for m in messages {
-                    let key = m.topic.key(&config.prefix, &config.hob_id);
+                    let key = match keys.get(&m.topic) {
+                        Some(key) => key.clone(),
+                        None => {
+                            // Declared once: a router matches it at the declaration, not at every sample.
+                            let name = m.topic.key(&config.prefix, &config.hob_id);
+                            let key = session
+                                .declare_keyexpr(name.clone())
+                                .await
+                                .map_err(|e| LiveError::zenoh(format!("declaring {name}"), e))?;
+                            keys.insert(m.topic, key.clone());
+                            key
+                        }
+                    };
                     session
                         .put(&key, m.payload)
                         .await

@@ -133,8 +133,15 @@ impl Admission {
     }
 }
 
-/// Sheds the `count` newest twins, which the service could not carry in real time.
-pub(super) fn shed_newest(twins: &mut BTreeMap<String, HobTwin>, admission: &mut Admission, count: usize, wall_s: f64) {
+/// Sheds the `count` newest twins, which the service could not carry in real time; returns their
+/// keys, to undeclare.
+pub(super) fn shed_newest(
+    twins: &mut BTreeMap<String, HobTwin>,
+    admission: &mut Admission,
+    count: usize,
+    wall_s: f64,
+) -> Vec<DeclaredKeys> {
+    let mut shed = Vec::new();
     let carried = twins.len();
     let mut newest: Vec<(u64, String)> = twins.iter().map(|(id, h)| (h.admitted, id.clone())).collect();
     newest.sort_unstable_by(|a, b| b.cmp(a));
@@ -146,6 +153,8 @@ pub(super) fn shed_newest(twins: &mut BTreeMap<String, HobTwin>, admission: &mut
                 admission.period_s, SHED_AFTER_STEPS
             );
             admission.refuse(&id, reason, 0, hob.last_input);
+            shed.push(hob.keys);
         }
     }
+    shed
 }

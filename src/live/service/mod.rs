@@ -184,6 +184,7 @@ struct HobTwin {
     /// Wall time of its costliest input when it was last stepped (s): what the next may cost.
     input_cost_s: f64,
     section: Option<SectionFeed>,
+    keys: DeclaredKeys,
 }
 
 /// A hob's inputs are applied for at most this fraction of each step period, over all the rounds
@@ -418,7 +419,7 @@ async fn serve(session: &Session, config: ServeConfig, shutdown: Shutdown) -> Re
         report.sections += sections;
         report.section_wall_s += section_wall_s;
         if housekeeping {
-            publish_statuses(&config, session, &twins, now_s, report.overruns, factor).await;
+            publish_statuses(&config, session, &mut twins, now_s, report.overruns, factor).await;
         }
         let wall_s = began.elapsed().as_secs_f64();
         if stepped.drivers == 0 && !housekeeping {
@@ -445,13 +446,18 @@ async fn serve(session: &Session, config: ServeConfig, shutdown: Shutdown) -> Re
             1.0,
         );
         if shed > 0 {
-            shed_newest(&mut twins, &mut admission, shed, wall_s);
+            for keys in shed_newest(&mut twins, &mut admission, shed, wall_s) {
+                keys.undeclare(session).await;
+            }
             report.shed_hobs += shed as u64;
         }
         if housekeeping {
             admission.end_of_period();
             publish_refused(&config, session, &mut admission, now_s, report.overruns).await;
-            twins.retain(|_, h| !h.driver.removed && h.last_input.elapsed().as_secs_f64() < config.idle_timeout_s);
+            remove_twins(session, &mut twins, |h| {
+                !h.driver.removed && h.last_input.elapsed().as_secs_f64() < config.idle_timeout_s
+            })
+            .await;
             admission
                 .refused
                 .retain(|_, r| r.last_input.elapsed().as_secs_f64() < config.idle_timeout_s);
@@ -465,7 +471,7 @@ async fn serve(session: &Session, config: ServeConfig, shutdown: Shutdown) -> Re
     publish_statuses(
         &config,
         session,
-        &twins,
+        &mut twins,
         service_time(start, &config),
         report.overruns,
         factor,
@@ -613,6 +619,7 @@ async fn take_inbox(
                     stepping_s: 0.0,
                     input_cost_s: 0.0,
                     section,
+                    keys: DeclaredKeys::default(),
                 },
             );
             admission.admitted += 1;

@@ -5,6 +5,7 @@ use std::collections::BTreeMap;
 use std::time::Instant;
 
 use serde::Serialize;
+use zenoh::key_expr::KeyExpr;
 use zenoh::query::Query;
 use zenoh::Session;
 
@@ -40,6 +41,62 @@ impl SectionFeed {
 
     fn watched(&self) -> bool {
         self.watched.load(std::sync::atomic::Ordering::Relaxed)
+    }
+}
+
+/// A twin's output keys, declared to Zenoh at their first put: a declared key expression travels
+/// as a number, and each router on the way matches it against its routes and its access control
+/// once, at the declaration, instead of at every message (a put on a string key is matched anew
+/// each time; issue #25 measured what that costs a secured router).
+#[derive(Default)]
+pub(super) struct DeclaredKeys(HashMap<&'static str, KeyExpr<'static>>);
+
+impl DeclaredKeys {
+    /// The key of hob `id`'s `topic` (after `twin/{id}/`), declared on first use.
+    async fn of(
+        &mut self,
+        session: &Session,
+        config: &ServeConfig,
+        id: &str,
+        topic: &'static str,
+    ) -> Result<KeyExpr<'static>, LiveError> {
+        if let Some(key) = self.0.get(topic) {
+            return Ok(key.clone());
+        }
+        let name = config.key(&format!("twin/{id}/{topic}"));
+        let key = session
+            .declare_keyexpr(name.clone())
+            .await
+            .map_err(|e| LiveError::zenoh(format!("declaring the key {name}"), e))?;
+        self.0.insert(topic, key.clone());
+        Ok(key)
+    }
+
+    /// Undeclares the keys of a twin the service no longer carries.
+    pub(super) async fn undeclare(self, session: &Session) {
+        for (_, key) in self.0 {
+            if let Err(e) = session.undeclare(key).await {
+                tracing::debug!("undeclaring a twin's key: {e}");
+            }
+        }
+    }
+}
+
+/// Removes the twins `keep` rejects, undeclaring their keys.
+pub(super) async fn remove_twins(
+    session: &Session,
+    twins: &mut BTreeMap<String, HobTwin>,
+    keep: impl Fn(&HobTwin) -> bool,
+) {
+    let gone: Vec<String> = twins
+        .iter()
+        .filter(|(_, h)| !keep(h))
+        .map(|(id, _)| id.clone())
+        .collect();
+    for id in gone {
+        if let Some(hob) = twins.remove(&id) {
+            hob.keys.undeclare(session).await;
+        }
     }
 }
 
@@ -115,9 +172,13 @@ pub(super) async fn publish_predictions(
             continue;
         }
         for (topic, bytes) in prediction_payloads(&step) {
-            let key = config.key(&format!("twin/{id}/{topic}"));
-            if let Err(e) = session.put(key.clone(), bytes).await {
-                tracing::warn!("publishing {key}: {e}");
+            match hob.keys.of(session, config, id, topic).await {
+                Ok(key) => {
+                    if let Err(e) = session.put(&key, bytes).await {
+                        tracing::warn!("publishing {key}: {e}");
+                    }
+                }
+                Err(e) => tracing::warn!(hob = id, "{e}"),
             }
         }
         if let (Some(feed), Some(twin)) = (&hob.section, hob.driver.twin()) {
@@ -140,15 +201,27 @@ pub(super) async fn publish_predictions(
 pub(super) async fn publish_statuses(
     config: &ServeConfig,
     session: &Session,
-    twins: &BTreeMap<String, HobTwin>,
+    twins: &mut BTreeMap<String, HobTwin>,
     now_s: f64,
     overruns: u64,
     factor: f64,
 ) {
     let service = session.zid().to_string();
-    for (id, hob) in twins {
+    for (id, hob) in twins.iter_mut() {
         let status = status_of(hob, &service, now_s, config.stale_after_s, overruns, factor);
-        put_json(session, config.key(&format!("twin/{id}/status")), &status).await;
+        let published = match hob.keys.of(session, config, id, "status").await {
+            Ok(key) => match to_json(key.as_str(), &status) {
+                Ok(bytes) => session
+                    .put(&key, bytes)
+                    .await
+                    .map_err(|e| LiveError::zenoh(format!("publishing {key}"), e)),
+                Err(e) => Err(e),
+            },
+            Err(e) => Err(e),
+        };
+        if let Err(e) = published {
+            tracing::warn!(hob = id, "{e}");
+        }
     }
 }
 
