@@ -224,6 +224,14 @@ pub struct LiveArgs {
     /// view the run serves; 0: no view at all.
     #[arg(long, value_delimiter = ',', default_values_t = vec![0])]
     viewers: Vec<usize>,
+    /// The messages' paths to try, side by side: `in-process` (one session), `router` (through a
+    /// router over plain TCP) or `secured` (through the recipe's router: mutual TLS, user/password
+    /// and access control, with throwaway certificates; needs bash and openssl).
+    #[arg(long, value_delimiter = ',', default_values_t = vec!["in-process".to_string()])]
+    route: Vec<String>,
+    /// The secured route's recipe: router.json5, service.json5, hob1.json5, make-test-certs.sh.
+    #[arg(long, default_value = "twin-config/zenoh")]
+    recipe: PathBuf,
     /// Also write the table as Markdown to this file.
     #[arg(long)]
     markdown: Option<PathBuf>,
@@ -301,6 +309,11 @@ pub fn bench(args: BenchArgs) -> Result<()> {
                 warmup: a.warmup,
                 step: a.step,
                 viewers: a.viewers,
+                routes: a
+                    .route
+                    .iter()
+                    .map(|name| live_bench::Route::parse(name, &a.recipe))
+                    .collect::<Result<_, _>>()?,
             };
             let runs =
                 crate::runtime()?.block_on(live_bench::run(&scenes, &config, &mut |line| eprintln!("{line}")))?;

@@ -4,17 +4,21 @@
 //!
 //! The hobs are a fleet's: each publishes two pan samples per second, and their phases are spread
 //! evenly over that half second (kitchens do not share a clock), so a step's sample reaches the
-//! service at any moment and is stepped as it arrives.
+//! service at any moment and is stepped as it arrives. The samples and the predictions go within
+//! the process, or through a router, plain or secured ([`route`]).
+
+pub mod route;
 
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use crate::live::service::{self, ServeConfig};
-use crate::live::session::{close, Running, SessionOptions};
+use crate::live::session::Running;
 use crate::live::{invalid_unless, payload, to_json, LiveError};
 use crate::scene::Scene;
 use crate::studies::bench::percentile;
+pub use route::Route;
 
 /// Seconds between a hob's pan samples.
 const SAMPLE_PERIOD_S: f64 = 0.5;
@@ -35,12 +39,17 @@ pub struct LiveBenchConfig {
     /// Web viewers to try: each reads one hob's event stream from the view the run serves
     /// ([`crate::view`]), as a browser showing that hob would; 0: no view served.
     pub viewers: Vec<usize>,
+    /// The paths of the messages to try; each run of the others is made once per route, the
+    /// routes innermost (side by side in time, on the same machine load).
+    pub routes: Vec<Route>,
 }
 
 /// What one run measured.
 #[derive(Debug, Clone)]
 pub struct LiveRun {
     pub scene: String,
+    /// The messages' path ([`Route::name`]).
+    pub route: &'static str,
     pub burgers: usize,
     pub forecast_interval_s: f64,
     /// Predictions (core temperatures) received in the measured seconds.
@@ -93,6 +102,7 @@ async fn measure_all(
         args.forecast_intervals_s.iter().all(|f| f.is_finite() && *f >= 0.0),
         "forecast intervals must be ≥ 0 s (0: none)"
     );
+    invalid_unless!(!args.routes.is_empty(), "--route names at least one route");
     let mut runs = Vec::new();
     let mut k = 0;
     invalid_unless!(
@@ -103,21 +113,24 @@ async fn measure_all(
         for &interval in &args.forecast_intervals_s {
             for &n in &args.hobs {
                 for &viewers in &args.viewers {
-                    log(&format!(
-                        "bench live: {} × {n}, forecasts {}, {viewers} viewers, {} s measured after {} s",
-                        scene.name,
-                        if interval > 0.0 {
-                            format!("every {interval} s")
-                        } else {
-                            "off".into()
-                        },
-                        args.seconds,
-                        args.warmup
-                    ));
-                    let run = measure(scene, n, interval, viewers, args, k).await?;
-                    log(&row(&run));
-                    runs.push(run);
-                    k += 1;
+                    for route in &args.routes {
+                        log(&format!(
+                            "bench live: {} × {n}, forecasts {}, {viewers} viewers, {}, {} s measured after {} s",
+                            scene.name,
+                            if interval > 0.0 {
+                                format!("every {interval} s")
+                            } else {
+                                "off".into()
+                            },
+                            route.name(),
+                            args.seconds,
+                            args.warmup
+                        ));
+                        let run = measure(scene, n, interval, viewers, route, args, k).await?;
+                        log(&row(&run));
+                        runs.push(run);
+                        k += 1;
+                    }
                 }
             }
         }
@@ -147,17 +160,19 @@ fn hob_index(key: &str) -> Option<usize> {
 }
 
 /// One run: `n` burgers fed for the warm-up and the measured seconds, forecasts every
-/// `forecast_interval_s`, `viewers` of them watched on the web view.
+/// `forecast_interval_s`, `viewers` of them watched on the web view, the messages on `route`.
 async fn measure(
     scene: &Scene,
     n: usize,
     forecast_interval_s: f64,
     viewers: usize,
+    route: &Route,
     args: &LiveBenchConfig,
     k: usize,
 ) -> Result<LiveRun, LiveError> {
-    let session = SessionOptions::default().open().await?;
-    let prefix = format!("bench{k}/");
+    let sessions = route.open().await?;
+    let session = &sessions.feeder;
+    let prefix = route.prefix(k);
     // The capacity itself is measured: nothing refused or shed.
     let config = ServeConfig::for_scene(scene.clone())
         .prefix(prefix.clone())
@@ -212,10 +227,10 @@ async fn measure(
             .map_err(|e| LiveError::zenoh(format!("subscribing to {prefix}twin/*/doneness"), e))?
     };
     let service_started = Instant::now();
-    let (stop_tx, service) = service::spawn(session.clone(), config);
+    let (stop_tx, service) = service::spawn(sessions.service.clone(), config);
     let view_bytes = Arc::new(std::sync::atomic::AtomicU64::new(0));
     let view = if viewers > 0 {
-        let view = crate::view::start(&session, &prefix, "127.0.0.1:0")
+        let view = crate::view::start(&sessions.service, &prefix, "127.0.0.1:0")
             .await
             .map_err(|e| LiveError::Invalid(format!("starting the web view: {e}")))?;
         let addr = view.url.trim_start_matches("http://").trim_end_matches('/').to_string();
@@ -235,7 +250,7 @@ async fn measure(
     };
     // Let the service declare its subscribers before the first sample.
     tokio::time::sleep(Duration::from_secs(1)).await;
-    let put = |key: String, bytes: Vec<u8>| {
+    let put = |key: zenoh::key_expr::KeyExpr<'static>, bytes: Vec<u8>| {
         let session = session.clone();
         async move {
             session
@@ -244,6 +259,19 @@ async fn measure(
                 .map_err(|e| LiveError::zenoh("publishing a bench sample", e))
         }
     };
+    // Each hob's pan key declared once, as a hob's own session would: a router matches it (routes,
+    // access control) at the declaration, not at every sample.
+    let mut pan_keys = Vec::with_capacity(n);
+    for i in 0..n {
+        let key = format!("{prefix}hob/h{i}/pan/temperature");
+        pan_keys.push(
+            session
+                .declare_keyexpr(key.clone())
+                .await
+                .map_err(|e| LiveError::zenoh(format!("declaring {key}"), e))?,
+        );
+    }
+    let once = |key: String| zenoh::key_expr::KeyExpr::try_from(key).map_err(|e| LiveError::zenoh("a bench key", e));
     // Hob i's samples are sent at its phase within each sample period.
     let phase_s = |i: usize| SAMPLE_PERIOD_S * i as f64 / n as f64;
     let start = Instant::now();
@@ -266,7 +294,6 @@ async fn measure(
                 measured_from = Some((Instant::now(), cpu_time_s()));
             }
             let t = base_s + phase_s(i);
-            let key = format!("{prefix}hob/h{i}/");
             let due = args.warmup <= 0.0 || elapsed >= args.warmup * i as f64 / n as f64;
             if !placed[i] {
                 if !due {
@@ -277,13 +304,17 @@ async fn measure(
                     temperature_c: 137.0,
                     source_time_s: t - 0.25,
                 };
-                put(format!("{key}pan/temperature"), to_json("a bench sample", &first)?).await?;
+                put(pan_keys[i].clone(), to_json("a bench sample", &first)?).await?;
                 let event = payload::Event {
                     event: payload::EventKind::Placed,
                     scene: Some(scene.name.clone()),
                     source_time_s: t - 0.25,
                 };
-                put(format!("{key}event"), to_json("a bench sample", &event)?).await?;
+                put(
+                    once(format!("{prefix}hob/h{i}/event"))?,
+                    to_json("a bench sample", &event)?,
+                )
+                .await?;
             }
             // The pan as a hob at F2 holds it: 137 °C with a slow ripple.
             let pan = payload::PanTemperature {
@@ -296,7 +327,7 @@ async fn measure(
                     .expect("lock")
                     .insert((i, (t * 1e3).round() as u64), Instant::now());
             }
-            put(format!("{key}pan/temperature"), bytes).await?;
+            put(pan_keys[i].clone(), bytes).await?;
         }
         sample += 1;
     }
@@ -333,9 +364,10 @@ async fn measure(
     let (mut age, without_forecast) = std::mem::take(&mut *ages.lock().expect("lock"));
     age.sort_by(f64::total_cmp);
     let last = |v: &[f64]| v.last().copied().unwrap_or(f64::NAN);
-    close(&session).await?;
+    sessions.close().await?;
     Ok(LiveRun {
         scene: scene.name.clone(),
+        route: route.name(),
         burgers: n,
         forecast_interval_s,
         steps: lat.len(),
@@ -401,7 +433,7 @@ async fn watch_hob(
 }
 
 /// The Markdown table's heading row.
-pub const TABLE_HEAD: &str = "| scene | burgers | forecasts every (s) | viewers | predictions | overruns | round p50 / p99 (ms) | latency p50 / p99 / max (ms) | forecast age p50 / p99 / max (s) | doneness without a forecast | late forecasts (whole run) | sections drawn (whole run) | ms a section | viewers' MB/s | CPU (cores) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+pub const TABLE_HEAD: &str = "| scene | route | burgers | forecasts every (s) | viewers | predictions | overruns | round p50 / p99 (ms) | latency p50 / p99 / max (ms) | forecast age p50 / p99 / max (s) | doneness without a forecast | late forecasts (whole run) | sections drawn (whole run) | ms a section | viewers' MB/s | CPU (cores) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
 
 /// One run as a Markdown table row.
 pub fn row(r: &LiveRun) -> String {
@@ -423,8 +455,9 @@ pub fn row(r: &LiveRun) -> String {
         ("–".into(), "–".into(), "–".into())
     };
     format!(
-        "| {} | {} | {interval} | {} | {} | {} | {:.1} / {:.1} | {:.1} / {:.1} / {:.0} | {age} | {without} | {late} | {} | {} | {:.2} | {:.2} |",
+        "| {} | {} | {} | {interval} | {} | {} | {} | {:.1} / {:.1} | {:.1} / {:.1} / {:.0} | {age} | {without} | {late} | {} | {} | {:.2} | {:.2} |",
         r.scene,
+        r.route,
         r.burgers,
         r.viewers,
         r.steps,
@@ -460,7 +493,8 @@ pub fn heading(config: &LiveBenchConfig) -> String {
     format!(
         "#### Live benchmark: one process, one step per {} s of each hob's clock, {} pan samples per second per hob at \
          phases spread over the fleet; latency: pan sample sent → its prediction received; overruns: rounds longer \
-         than a step period; CPU: the whole process (service, feeder and Zenoh) per wall second",
+         than a step period; CPU: the whole process (service, feeder and Zenoh — and, on a routed run, the router and \
+         the encryption at both ends of both links) per wall second",
         config.step,
         1.0 / SAMPLE_PERIOD_S
     )
