@@ -16,12 +16,13 @@ def free_port():
 
 
 def wait_for(condition, what, timeout_s=90.0):
+    """Waits for `condition()`; `what` (a string, or a function giving one) names it when it times out."""
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         if condition():
             return
         time.sleep(0.1)
-    raise AssertionError(f"timed out waiting for {what}")
+    raise AssertionError(f"timed out waiting for {what() if callable(what) else what}")
 
 
 def keeping(lock, keep):

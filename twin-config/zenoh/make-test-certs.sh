@@ -11,6 +11,7 @@
 #   hob-<id>.pem/.key              one per hob (default: hob1 hob2), CN hob-<id>
 #   twin-service.pem/.key          the twin service, CN twin-service
 #   dashboard.pem/.key             a read-only dashboard, CN dashboard
+#   recorder.pem/.key              a recorder of the hobs' inputs and the twins' outputs, CN recorder
 #   intruder.pem/.key, intruder-ca.pem   a client certificate from ANOTHER CA (for the tests)
 #   users.txt                      the router's user:password dictionary (the configs' test passwords)
 # Certificates are X.509 v3 (rustls refuses v1), ECDSA P-256, keys PKCS#8 PEM.
@@ -51,6 +52,7 @@ leaf ca router serverAuth,clientAuth "IP:127.0.0.1,DNS:localhost"
 for id in "${hobs[@]}"; do leaf ca "hob-$id" clientAuth; done
 leaf ca twin-service clientAuth
 leaf ca dashboard clientAuth
+leaf ca recorder clientAuth
 ca intruder-ca "another CA"
 leaf intruder-ca intruder clientAuth
 rm -f intruder-ca.key ./*.srl
@@ -59,9 +61,10 @@ rm -f intruder-ca.key ./*.srl
   for id in "${hobs[@]}"; do echo "$id:$id-test-password"; done
   echo "twin-service:twin-service-test-password"
   echo "dashboard:dashboard-test-password"
+  echo "recorder:recorder-test-password"
 } > users.txt
 chmod 600 ./*.key users.txt
-for leaf in router twin-service dashboard "${hobs[@]/#/hob-}"; do
+for leaf in router twin-service dashboard recorder "${hobs[@]/#/hob-}"; do
   openssl verify -CAfile ca.pem "$leaf.pem" >/dev/null
 done
-echo "test certificates for ${hobs[*]}, twin-service and dashboard in $dir (throwaway, $days days)"
+echo "test certificates for ${hobs[*]}, twin-service, dashboard and recorder in $dir (throwaway, $days days)"
