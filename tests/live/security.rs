@@ -37,7 +37,7 @@ impl Fleet {
         let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
         let text = text
             .replace("twin-config/zenoh/pki/", &format!("{}/", self.pki.display()))
-            .replace("tls/127.0.0.1:7447", &format!("tls/127.0.0.1:{}", self.port));
+            .replace("/127.0.0.1:7447", &format!("/127.0.0.1:{}", self.port));
         zenoh::Config::from_json5(&edit(text)).unwrap_or_else(|e| panic!("{name}.json5: {e}"))
     }
 

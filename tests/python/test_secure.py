@@ -35,7 +35,7 @@ def configs(tmp, port):
     for name in ["router", "service", "hob1", "hob2", "dashboard", "recorder"]:
         text = pathlib.Path(f"twin-config/zenoh/{name}.json5").read_text()
         text = text.replace("twin-config/zenoh/pki/", f"{tmp}/pki/")
-        text = text.replace("tls/127.0.0.1:7447", f"tls/127.0.0.1:{port}")
+        text = text.replace("/127.0.0.1:7447", f"/127.0.0.1:{port}")
         path = pathlib.Path(tmp) / f"{name}.json5"
         path.write_text(text)
         out[name] = path

@@ -6,11 +6,12 @@
 //! ```text
 //!   in-process:  feeder ──────── one peer session ──────── service
 //!   router:      feeder ─ client ─ tcp ─ router ─ tcp ─ client ─ service
-//!   secured:     feeder ─ client ─ tls ─ router ─ tls ─ client ─ service   (mTLS + usrpwd + ACL)
+//!   secured:     feeder ─ client ─ quic ─ router ─ quic ─ client ─ service (mTLS + usrpwd + ACL)
 //! ```
 //!
 //! A routed run has its own router (in this process, on a free loopback port), so its CPU figure
-//! includes the router's work and the encryption at both ends of both links.
+//! includes the router's work and the encryption at both ends of both links. The secured links are
+//! the recipe's endpoints (QUIC as shipped; `tls/` works the same way), its port replaced.
 
 use std::path::{Path, PathBuf};
 
@@ -254,7 +255,7 @@ impl Pki {
         })?;
         Ok(text
             .replace("twin-config/zenoh/pki/", &format!("{}/", self.dir.display()))
-            .replace("tls/127.0.0.1:7447", &format!("tls/127.0.0.1:{port}")))
+            .replace("/127.0.0.1:7447", &format!("/127.0.0.1:{port}")))
     }
 }
 
