@@ -45,7 +45,11 @@ impl SessionOptions {
     /// warning it logs just before.
     pub async fn open(&self) -> Result<zenoh::Session, LiveError> {
         let config = self.config()?;
-        let secured = self.config_file.is_some() || self.connect.iter().any(|e| e.starts_with("tls/"));
+        let secured = self.config_file.is_some()
+            || self
+                .connect
+                .iter()
+                .any(|e| e.starts_with("tls/") || e.starts_with("quic/"));
         zenoh::open(config).await.map_err(|e| {
             let what = match (&self.config_file, secured) {
                 (Some(f), _) => format!(

@@ -42,6 +42,9 @@ pub struct LiveBenchConfig {
     /// The paths of the messages to try; each run of the others is made once per route, the
     /// routes innermost (side by side in time, on the same machine load).
     pub routes: Vec<Route>,
+    /// The `hobtwin` binary whose `router` command a routed run's router runs as, a process of its
+    /// own as deployed; `None`: the router in this process.
+    pub router_process: Option<std::path::PathBuf>,
 }
 
 /// What one run measured.
@@ -69,6 +72,8 @@ pub struct LiveRun {
     pub late_forecasts: u64,
     /// CPU time of the process per wall second in the measured seconds (cores).
     pub cpu_cores: f64,
+    /// The same for a router in a process of its own (cores).
+    pub router_cpu_cores: Option<f64>,
     /// Web viewers attached, the sections the twins drew for them (whole run) and the bytes of
     /// events the viewers received in the measured seconds.
     pub viewers: usize,
@@ -170,7 +175,7 @@ async fn measure(
     args: &LiveBenchConfig,
     k: usize,
 ) -> Result<LiveRun, LiveError> {
-    let sessions = route.open().await?;
+    let sessions = route.open(args.router_process.as_deref()).await?;
     let session = &sessions.feeder;
     let prefix = route.prefix(k);
     // The capacity itself is measured: nothing refused or shed.
@@ -277,7 +282,7 @@ async fn measure(
     let start = Instant::now();
     let total_s = args.warmup + args.seconds;
     let mut placed = vec![false; n];
-    let mut measured_from: Option<(Instant, f64)> = None;
+    let mut measured_from: Option<(Instant, f64, Option<f64>)> = None;
     let mut sample = 1u64;
     while start.elapsed().as_secs_f64() < total_s {
         let base_s = sample as f64 * SAMPLE_PERIOD_S;
@@ -291,7 +296,7 @@ async fn measure(
                 // The measurement starts: the rounds, the forecasts' ages and the CPU time from
                 // here on.
                 measuring.store(true, std::sync::atomic::Ordering::Relaxed);
-                measured_from = Some((Instant::now(), cpu_time_s()));
+                measured_from = Some((Instant::now(), cpu_time_s(), sessions.router_cpu_s()));
             }
             let t = base_s + phase_s(i);
             let due = args.warmup <= 0.0 || elapsed >= args.warmup * i as f64 / n as f64;
@@ -333,9 +338,13 @@ async fn measure(
     }
     // Predictions still in flight arrive within a period or two.
     tokio::time::sleep(Duration::from_millis(500)).await;
-    let (measured_at, cpu_before) = measured_from.unwrap_or((Instant::now(), cpu_time_s()));
+    let (measured_at, cpu_before, router_cpu_before) =
+        measured_from.unwrap_or((Instant::now(), cpu_time_s(), sessions.router_cpu_s()));
     let wall_s = measured_at.elapsed().as_secs_f64();
     let cpu_cores = (cpu_time_s() - cpu_before) / wall_s;
+    let router_cpu_cores = router_cpu_before
+        .zip(sessions.router_cpu_s())
+        .map(|(before, after)| (after - before) / wall_s);
     if let Some((view, readers)) = view {
         readers.iter().for_each(|r| r.abort());
         view.stop()
@@ -382,6 +391,7 @@ async fn measure(
         without_forecast,
         late_forecasts: report.late_forecasts,
         cpu_cores,
+        router_cpu_cores,
         viewers,
         sections: report.sections,
         view_bytes: view_bytes.load(std::sync::atomic::Ordering::Relaxed),
@@ -455,7 +465,7 @@ pub fn row(r: &LiveRun) -> String {
         ("–".into(), "–".into(), "–".into())
     };
     format!(
-        "| {} | {} | {} | {interval} | {} | {} | {} | {:.1} / {:.1} | {:.1} / {:.1} / {:.0} | {age} | {without} | {late} | {} | {} | {:.2} | {:.2} |",
+        "| {} | {} | {} | {interval} | {} | {} | {} | {:.1} / {:.1} | {:.1} / {:.1} / {:.0} | {age} | {without} | {late} | {} | {} | {:.2} | {:.2}{} |",
         r.scene,
         r.route,
         r.burgers,
@@ -474,7 +484,8 @@ pub fn row(r: &LiveRun) -> String {
             "–".into()
         },
         r.view_bytes as f64 / 1e6 / r.measured_s,
-        r.cpu_cores
+        r.cpu_cores,
+        r.router_cpu_cores.map_or(String::new(), |c| format!(" + router {c:.2}"))
     )
 }
 
@@ -493,8 +504,9 @@ pub fn heading(config: &LiveBenchConfig) -> String {
     format!(
         "#### Live benchmark: one process, one step per {} s of each hob's clock, {} pan samples per second per hob at \
          phases spread over the fleet; latency: pan sample sent → its prediction received; overruns: rounds longer \
-         than a step period; CPU: the whole process (service, feeder and Zenoh — and, on a routed run, the router and \
-         the encryption at both ends of both links) per wall second",
+         than a step period; CPU: the whole process (service, feeder and Zenoh) per wall second, and a router of its \
+         own process apart (`+ router`); a router in this process is in the first figure, with the encryption at \
+         both ends of both links",
         config.step,
         1.0 / SAMPLE_PERIOD_S
     )

@@ -9,8 +9,9 @@
 //!   secured:     feeder ─ client ─ quic ─ router ─ quic ─ client ─ service (mTLS + usrpwd + ACL)
 //! ```
 //!
-//! A routed run has its own router (in this process, on a free loopback port), so its CPU figure
-//! includes the router's work and the encryption at both ends of both links. The secured links are
+//! A routed run has its own router on a free loopback port: a `hobtwin router` process of its own
+//! as deployed (its CPU reported apart), or a session of this process, whose CPU figure then holds
+//! the router's work and the encryption at both ends of both links. The secured links are
 //! the recipe's endpoints (QUIC as shipped; `tls/` works the same way), its port replaced.
 
 use std::path::{Path, PathBuf};
@@ -56,13 +57,14 @@ impl Route {
         }
     }
 
-    /// The sessions of one run.
-    pub async fn open(&self) -> Result<Sessions, LiveError> {
+    /// The sessions of one run; a routed run's router runs as `router_process router` (a process
+    /// of its own, as deployed) when given, else in this process.
+    pub async fn open(&self, router_process: Option<&Path>) -> Result<Sessions, LiveError> {
         match self {
             Route::InProcess => {
                 let session = SessionOptions::default().open().await?;
                 Ok(Sessions {
-                    router: None,
+                    router: Router::None,
                     service: session.clone(),
                     feeder: session,
                     pki: None,
@@ -70,15 +72,16 @@ impl Route {
             }
             Route::Router => {
                 let endpoint = format!("tcp/127.0.0.1:{}", free_port()?);
-                let router = open("the bench's router", &router_config(&endpoint)?).await?;
-                let client = || SessionOptions {
+                let router = Router::start(router_process, "the bench's router", &router_config(&endpoint)?).await?;
+                let client = SessionOptions {
                     connect: vec![endpoint.clone()],
                     ..Default::default()
-                };
+                }
+                .config()?;
                 Ok(Sessions {
-                    router: Some(router),
-                    service: client().open().await?,
-                    feeder: client().open().await?,
+                    service: retrying(|| open("the twin service", &client)).await?,
+                    feeder: retrying(|| open("the bench's feeder", &client)).await?,
+                    router,
                     pki: None,
                 })
             }
@@ -88,12 +91,13 @@ impl Route {
                 let text = |name: &str| pki.recipe_text(recipe, name, port);
                 let mut router = config(&text("router")?, "router.json5")?;
                 admit_the_feeder(&mut router)?;
-                let router = open("the bench's secured router", &router).await?;
-                let service = open("the twin service", &config(&text("service")?, "service.json5")?).await?;
-                let feeder_text = text("hob1")?.replace("hob1", FEEDER);
-                let feeder = open("the bench's feeder", &config(&feeder_text, "hob1.json5")?).await?;
+                let router = Router::start(router_process, "the bench's secured router", &router).await?;
+                let service_config = config(&text("service")?, "service.json5")?;
+                let service = retrying(|| open("the twin service", &service_config)).await?;
+                let feeder_config = config(&text("hob1")?.replace("hob1", FEEDER), "hob1.json5")?;
+                let feeder = retrying(|| open("the bench's feeder", &feeder_config)).await?;
                 Ok(Sessions {
-                    router: Some(router),
+                    router,
                     service,
                     feeder,
                     pki: Some(pki),
@@ -119,7 +123,7 @@ const FEEDER: &str = "bench-fleet";
 
 /// A run's sessions; closed by [`Sessions::close`].
 pub struct Sessions {
-    router: Option<zenoh::Session>,
+    router: Router,
     /// The twin service's (and the web view's).
     pub service: zenoh::Session,
     /// The hobs' samples are put on this one and the predictions read from it.
@@ -128,16 +132,113 @@ pub struct Sessions {
 }
 
 impl Sessions {
+    /// CPU time (s) of the router's own process so far, if it has one.
+    pub fn router_cpu_s(&self) -> Option<f64> {
+        match &self.router {
+            Router::Process { child, .. } => process_cpu_s(child.id()),
+            _ => None,
+        }
+    }
+
     /// Closes the feeder, the service and the router, and removes the run's certificates.
     pub async fn close(self) -> Result<(), LiveError> {
         close(&self.feeder).await?;
         close(&self.service).await?;
-        if let Some(router) = &self.router {
+        if let Router::InProcess(router) = &self.router {
             close(router).await?;
         }
+        drop(self.router);
         drop(self.pki);
         Ok(())
     }
+}
+
+/// A routed run's router: none, a session of this process, or a `hobtwin router` of its own
+/// (stopped and its configuration file removed when dropped).
+enum Router {
+    None,
+    InProcess(zenoh::Session),
+    Process {
+        child: std::process::Child,
+        config_file: PathBuf,
+    },
+}
+
+impl Router {
+    async fn start(binary: Option<&Path>, what: &str, config: &zenoh::Config) -> Result<Router, LiveError> {
+        let Some(binary) = binary else {
+            return Ok(Router::InProcess(open(what, config).await?));
+        };
+        let config_file = run_dir("router").with_extension("json5");
+        std::fs::write(&config_file, config.to_string()).map_err(|cause| LiveError::Io {
+            what: format!("writing {what}'s configuration to {}", config_file.display()),
+            cause,
+        })?;
+        let child = std::process::Command::new(binary)
+            .arg("router")
+            .arg("--zenoh-config")
+            .arg(&config_file)
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .map_err(|cause| LiveError::Io {
+                what: format!("starting {what} ({} router)", binary.display()),
+                cause,
+            })?;
+        Ok(Router::Process { child, config_file })
+    }
+}
+
+impl Drop for Router {
+    fn drop(&mut self) {
+        if let Router::Process { child, config_file } = self {
+            let _ = child.kill();
+            let _ = child.wait();
+            let _ = std::fs::remove_file(config_file);
+        }
+    }
+}
+
+/// Opens a client session, retrying for a few seconds while a router of its own process starts.
+async fn retrying<F, Fut>(mut open: F) -> Result<zenoh::Session, LiveError>
+where
+    F: FnMut() -> Fut,
+    Fut: std::future::Future<Output = Result<zenoh::Session, LiveError>>,
+{
+    let mut tries = 0;
+    loop {
+        match open().await {
+            Ok(session) => return Ok(session),
+            Err(e) if tries >= 20 => return Err(e),
+            Err(_) => {
+                tries += 1;
+                tokio::time::sleep(std::time::Duration::from_millis(250)).await;
+            }
+        }
+    }
+}
+
+/// CPU time (s, user and system) of process `pid` so far, from /proc (Linux).
+fn process_cpu_s(pid: u32) -> Option<f64> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    // The fields after the command's closing parenthesis start at field 3; utime is 14, stime 15.
+    let fields: Vec<&str> = stat.rsplit_once(')')?.1.split_whitespace().collect();
+    let ticks = fields.get(11)?.parse::<f64>().ok()? + fields.get(12)?.parse::<f64>().ok()?;
+    // SAFETY: sysconf reads a constant of the system.
+    let per_s = unsafe { libc::sysconf(libc::_SC_CLK_TCK) } as f64;
+    (per_s > 0.0).then(|| ticks / per_s)
+}
+
+/// A fresh path in the temporary directory for this run's `what`.
+fn run_dir(what: &str) -> PathBuf {
+    std::env::temp_dir().join(format!(
+        "hobtwin-bench-{what}-{}-{}",
+        std::process::id(),
+        std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map(|d| d.as_nanos())
+            .unwrap_or(0)
+    ))
 }
 
 /// A router on `endpoint`, nothing else (no scouting).
@@ -218,14 +319,7 @@ struct Pki {
 impl Pki {
     fn make(recipe: &Path) -> Result<Pki, LiveError> {
         let script = recipe.join("make-test-certs.sh");
-        let dir = std::env::temp_dir().join(format!(
-            "hobtwin-bench-pki-{}-{}",
-            std::process::id(),
-            std::time::SystemTime::now()
-                .duration_since(std::time::UNIX_EPOCH)
-                .map(|d| d.as_nanos())
-                .unwrap_or(0)
-        ));
+        let dir = run_dir("pki");
         let output = std::process::Command::new("bash")
             .arg(&script)
             .arg(&dir)

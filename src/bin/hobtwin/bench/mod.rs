@@ -232,6 +232,10 @@ pub struct LiveArgs {
     /// The secured route's recipe: router.json5, service.json5, hob1.json5, make-test-certs.sh.
     #[arg(long, default_value = "twin-config/zenoh")]
     recipe: PathBuf,
+    /// Run a routed run's router in this process (its work then counts in the CPU figure) instead
+    /// of a `hobtwin router` process of its own, as deployed.
+    #[arg(long)]
+    router_in_process: bool,
     /// Also write the table as Markdown to this file.
     #[arg(long)]
     markdown: Option<PathBuf>,
@@ -314,6 +318,11 @@ pub fn bench(args: BenchArgs) -> Result<()> {
                     .iter()
                     .map(|name| live_bench::Route::parse(name, &a.recipe))
                     .collect::<Result<_, _>>()?,
+                router_process: if a.router_in_process {
+                    None
+                } else {
+                    Some(std::env::current_exe().context("finding this binary, to run the bench's router")?)
+                },
             };
             let runs =
                 crate::runtime()?.block_on(live_bench::run(&scenes, &config, &mut |line| eprintln!("{line}")))?;
