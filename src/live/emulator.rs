@@ -392,7 +392,7 @@ async fn emulate(session: &Session, config: EmulatorConfig, shutdown: Shutdown) 
     let mut ticker = tokio::time::interval(period);
     ticker.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
     let start = std::time::Instant::now();
-    let mut keys: std::collections::HashMap<HobTopic, zenoh::key_expr::KeyExpr<'static>> = Default::default();
+    let mut keys = crate::live::session::DeclaredKeys::<HobTopic>::default();
     tokio::pin!(shutdown);
     loop {
         tokio::select! {
@@ -406,19 +406,7 @@ async fn emulate(session: &Session, config: EmulatorConfig, shutdown: Shutdown) 
             _ = ticker.tick() => {
                 let Some(messages) = hob.sample()? else { break };
                 for m in messages {
-                    let key = match keys.get(&m.topic) {
-                        Some(key) => key.clone(),
-                        None => {
-                            // Declared once: a router matches it at the declaration, not at every sample.
-                            let name = m.topic.key(&config.prefix, &config.hob_id);
-                            let key = session
-                                .declare_keyexpr(name.clone())
-                                .await
-                                .map_err(|e| LiveError::zenoh(format!("declaring {name}"), e))?;
-                            keys.insert(m.topic, key.clone());
-                            key
-                        }
-                    };
+                    let key = keys.get(session, m.topic, || m.topic.key(&config.prefix, &config.hob_id)).await?;
                     session
                         .put(&key, m.payload)
                         .await

@@ -66,6 +66,47 @@ impl SessionOptions {
     }
 }
 
+/// Key expressions declared to Zenoh at their first use, by topic: a declared key travels as a
+/// number, and each router on the way matches it against its routes and its access control once,
+/// at the declaration, instead of at every put (issue #25 measured what a string key costs).
+pub struct DeclaredKeys<K>(std::collections::HashMap<K, zenoh::key_expr::KeyExpr<'static>>);
+
+impl<K> Default for DeclaredKeys<K> {
+    fn default() -> Self {
+        DeclaredKeys(std::collections::HashMap::new())
+    }
+}
+
+impl<K: std::hash::Hash + Eq> DeclaredKeys<K> {
+    /// The key of `topic`, declared as `name()` on first use.
+    pub async fn get(
+        &mut self,
+        session: &zenoh::Session,
+        topic: K,
+        name: impl FnOnce() -> String,
+    ) -> Result<zenoh::key_expr::KeyExpr<'static>, LiveError> {
+        if let Some(key) = self.0.get(&topic) {
+            return Ok(key.clone());
+        }
+        let name = name();
+        let key = session
+            .declare_keyexpr(name.clone())
+            .await
+            .map_err(|e| LiveError::zenoh(format!("declaring the key {name}"), e))?;
+        self.0.insert(topic, key.clone());
+        Ok(key)
+    }
+
+    /// Undeclares them (the owner, a twin say, is gone).
+    pub async fn undeclare(self, session: &zenoh::Session) {
+        for (_, key) in self.0 {
+            if let Err(e) = session.undeclare(key).await {
+                tracing::debug!("undeclaring a key: {e}");
+            }
+        }
+    }
+}
+
 /// Closes a session before the runtime stops (ECOSYSTEM.md), saying so if it fails.
 pub async fn close(session: &zenoh::Session) -> Result<(), LiveError> {
     session

@@ -5,7 +5,6 @@ use std::collections::BTreeMap;
 use std::time::Instant;
 
 use serde::Serialize;
-use zenoh::key_expr::KeyExpr;
 use zenoh::query::Query;
 use zenoh::Session;
 
@@ -44,43 +43,8 @@ impl SectionFeed {
     }
 }
 
-/// A twin's output keys, declared to Zenoh at their first put: a declared key expression travels
-/// as a number, and each router on the way matches it against its routes and its access control
-/// once, at the declaration, instead of at every message (a put on a string key is matched anew
-/// each time; issue #25 measured what that costs a secured router).
-#[derive(Default)]
-pub(super) struct DeclaredKeys(HashMap<&'static str, KeyExpr<'static>>);
-
-impl DeclaredKeys {
-    /// The key of hob `id`'s `topic` (after `twin/{id}/`), declared on first use.
-    async fn of(
-        &mut self,
-        session: &Session,
-        config: &ServeConfig,
-        id: &str,
-        topic: &'static str,
-    ) -> Result<KeyExpr<'static>, LiveError> {
-        if let Some(key) = self.0.get(topic) {
-            return Ok(key.clone());
-        }
-        let name = config.key(&format!("twin/{id}/{topic}"));
-        let key = session
-            .declare_keyexpr(name.clone())
-            .await
-            .map_err(|e| LiveError::zenoh(format!("declaring the key {name}"), e))?;
-        self.0.insert(topic, key.clone());
-        Ok(key)
-    }
-
-    /// Undeclares the keys of a twin the service no longer carries.
-    pub(super) async fn undeclare(self, session: &Session) {
-        for (_, key) in self.0 {
-            if let Err(e) = session.undeclare(key).await {
-                tracing::debug!("undeclaring a twin's key: {e}");
-            }
-        }
-    }
-}
+/// A twin's output keys, by topic (after `twin/{id}/`), declared at their first put.
+pub(super) type DeclaredKeys = crate::live::session::DeclaredKeys<&'static str>;
 
 /// Removes the twins `keep` rejects, undeclaring their keys.
 pub(super) async fn remove_twins(
@@ -172,7 +136,11 @@ pub(super) async fn publish_predictions(
             continue;
         }
         for (topic, bytes) in prediction_payloads(&step) {
-            match hob.keys.of(session, config, id, topic).await {
+            match hob
+                .keys
+                .get(session, topic, || config.key(&format!("twin/{id}/{topic}")))
+                .await
+            {
                 Ok(key) => {
                     if let Err(e) = session.put(&key, bytes).await {
                         tracing::warn!("publishing {key}: {e}");
@@ -209,17 +177,18 @@ pub(super) async fn publish_statuses(
     let service = session.zid().to_string();
     for (id, hob) in twins.iter_mut() {
         let status = status_of(hob, &service, now_s, config.stale_after_s, overruns, factor);
-        let published = match hob.keys.of(session, config, id, "status").await {
-            Ok(key) => match to_json(key.as_str(), &status) {
-                Ok(bytes) => session
-                    .put(&key, bytes)
-                    .await
-                    .map_err(|e| LiveError::zenoh(format!("publishing {key}"), e)),
-                Err(e) => Err(e),
-            },
-            Err(e) => Err(e),
+        let published = async {
+            let key = hob
+                .keys
+                .get(session, "status", || config.key(&format!("twin/{id}/status")))
+                .await?;
+            let bytes = to_json(key.as_str(), &status)?;
+            session
+                .put(&key, bytes)
+                .await
+                .map_err(|e| LiveError::zenoh(format!("publishing {key}"), e))
         };
-        if let Err(e) = published {
+        if let Err(e) = published.await {
             tracing::warn!(hob = id, "{e}");
         }
     }
