@@ -121,6 +121,7 @@ mod tests {
             newton_iterations: 0,
             engine: ForecastEngine::Column,
             check: None,
+            confirmed: None,
         }
     }
 

@@ -3,6 +3,7 @@
 use serde::Serialize;
 
 use super::ahead::{cold_spot_c, Ahead, ColumnAhead, Lethality, TwinAhead};
+use super::path::{ForecastPath, PathCheck, PathSample};
 use super::{DonenessConfig, DonenessTracker, ForecastEngine, REST_CHECK_INTERVAL_S};
 use crate::twin::column::{ColumnModel, ColumnTwin};
 use crate::twin::{Inputs, LookAhead, Twin, TwinError};
@@ -65,6 +66,9 @@ pub struct Forecast {
     /// With the column engine: the latest comparison of the column's forecast with the fork's
     /// (made with this forecast or before it), how far the column trusts itself.
     pub check: Option<EngineCheck>,
+    /// Where the twin was last found on this forecast's path, if it was published again from
+    /// there instead of made anew (`doneness::path`).
+    pub confirmed: Option<PathCheck>,
 }
 
 /// The column's forecast compared with the fork's of the same state.
@@ -120,6 +124,9 @@ impl Trend {
     }
 }
 
+/// A rest's look-ahead ends once the cold spot and the core have fallen for this many steps (–).
+const REST_FALLING_STEPS: usize = 3;
+
 /// One member's look-ahead: arrivals of the core (three probe positions), cold spot and safety.
 struct Run<K> {
     core: [Option<f64>; 3],
@@ -132,6 +139,9 @@ struct Run<K> {
     /// The displacement after each step where it changed (time s, m): the shape the other
     /// members follow.
     shapes: Vec<(f64, Vec<f64>)>,
+    /// After each step (nominal member on the pan): the path the twin is to follow while the
+    /// plan holds.
+    path: Vec<PathSample>,
     newton_iterations: usize,
 }
 
@@ -188,6 +198,7 @@ fn look_ahead<A: Ahead>(
         snapshots: Vec::new(),
         peaks: [(f64::NEG_INFINITY, start); 2],
         shapes: Vec::new(),
+        path: Vec::new(),
         newton_iterations: 0,
     };
     let mut last_core = fork.probes_c();
@@ -205,6 +216,13 @@ fn look_ahead<A: Ahead>(
         run.safe = Some(start);
     }
     run.peaks = [(last_cold, start), (last_core[1], start)];
+    if keep_snapshots {
+        run.path.push(PathSample {
+            time_s: start,
+            core_c: last_core[1],
+            cold_spot_c: last_cold,
+        });
+    }
     let mut time = start;
     let mut next_snapshot = start;
     let resting = twin.resting();
@@ -221,12 +239,32 @@ fn look_ahead<A: Ahead>(
         let cold_lost = r.cold_spot.is_none() && trends[3].cannot_reach(target, until_s);
         core && (cold_lost || r.safe.is_some())
     };
-    while time < until_s - 1e-9 && (resting || !settled(&run, &trends)) {
+    // A rest has no heat source: once the cold spot and the core have both fallen for
+    // `REST_FALLING_STEPS` steps their peaks are past (and the cold spot's arrival, which comes
+    // before its peak, found), so the rest need not run to its end.
+    let mut falling = [0usize; 2];
+    let rest_settled = |falling: &[usize; 2]| falling.iter().all(|&n| n >= REST_FALLING_STEPS);
+    while time < until_s - 1e-9
+        && if resting {
+            !rest_settled(&falling)
+        } else {
+            !settled(&run, &trends)
+        }
+    {
         if keep_snapshots && time >= next_snapshot - 1e-9 {
             run.snapshots.push((fork.keep(), tr.clone()));
-            next_snapshot += REST_CHECK_INTERVAL_S;
+            // On the cook's own grid (multiples of the interval since placement), so that forecasts
+            // made at different times test the same removals.
+            next_snapshot = ((time / REST_CHECK_INTERVAL_S).floor() + 1.0) * REST_CHECK_INTERVAL_S;
         }
-        let dt = config.forecast_step_s.min(until_s - time);
+        // Steps on the cook's own grid (multiples of the step since placement; the first one
+        // shorter), so that look-aheads started at different times take the same steps.
+        let step_s = config.forecast_step_s;
+        let mut next_s = ((time / step_s).floor() + 1.0) * step_s;
+        if next_s - time < 1e-6 * step_s {
+            next_s += step_s;
+        }
+        let dt = (next_s - time).min(until_s - time);
         let now_s = fork.step(dt, inputs)?;
         match shapes {
             Some(shapes) => {
@@ -276,6 +314,16 @@ fn look_ahead<A: Ahead>(
         }
         if core[1] > run.peaks[1].0 {
             run.peaks[1] = (core[1], now_s);
+        }
+        if keep_snapshots {
+            run.path.push(PathSample {
+                time_s: now_s,
+                core_c: core[1],
+                cold_spot_c: cold,
+            });
+        }
+        for (n, fell) in falling.iter_mut().zip([cold < last_cold, core[1] < last_core[1]]) {
+            *n = if fell { *n + 1 } else { 0 };
         }
         last_core = core;
         last_cold = cold;
@@ -330,7 +378,96 @@ fn rest_from<A: Ahead>(
 /// The twin itself is untouched.
 pub fn forecast(twin: &Twin, tracker: &DonenessTracker, inputs: &Inputs) -> Result<Forecast, TwinError> {
     let start = TwinAhead::new(twin, tracker);
-    forecast_ahead(&start, &tracker.lethality(), tracker.config(), inputs)
+    forecast_ahead(&start, &tracker.lethality(), tracker.config(), inputs).map(|(made, _)| made)
+}
+
+/// [`forecast`] and its path: the nominal look-ahead's core and cold spot, which the twin follows
+/// while the plan holds (`doneness::path`; no samples for a resting twin). The look-ahead runs
+/// `forecast_path_span_s` beyond the horizon, so that the forecast can be confirmed on its path
+/// that long and still say what a new one would over a whole horizon; the forecast returned is
+/// cut to the horizon, the path keeps the whole.
+pub fn forecast_along(
+    twin: &Twin,
+    tracker: &DonenessTracker,
+    inputs: &Inputs,
+) -> Result<(Forecast, ForecastPath), TwinError> {
+    let start = TwinAhead::new(twin, tracker);
+    let config = tracker.config();
+    let longer = DonenessConfig {
+        horizon_s: config.horizon_s + config.forecast_path_span_s,
+        ..config.clone()
+    };
+    let (whole, samples) = forecast_ahead(&start, &tracker.lethality(), &longer, inputs)?;
+    let path = ForecastPath {
+        inputs: *inputs,
+        flips: twin.state().flips,
+        samples,
+        forecast: whole,
+    };
+    Ok((cut(&whole, whole.made_at_s + config.horizon_s), path))
+}
+
+/// `f` as if its horizon ended at `end_s` (s since placement): what it gives after that is not
+/// within the horizon.
+fn cut(f: &Forecast, end_s: f64) -> Forecast {
+    let within = |t: Option<f64>| t.filter(|&t| t <= end_s);
+    let arrival = |a: Arrival| Arrival {
+        at_s: within(a.at_s),
+        earliest_s: within(a.earliest_s),
+        latest_s: within(a.latest_s),
+    };
+    let cold_spot = arrival(f.cold_spot);
+    Forecast {
+        horizon_s: end_s - f.made_at_s,
+        core: arrival(f.core),
+        cold_spot,
+        safe: arrival(f.safe),
+        // As a look-ahead to `end_s` finds it: removal now, or among removals before the cold
+        // spot's arrival on the pan, none without one (`forecast_ahead`).
+        remove_at_s: within(f.remove_at_s).filter(|&t| cold_spot.at_s.is_some() || t <= f.made_at_s),
+        ..*f
+    }
+}
+
+/// The forecast of `path` published again at `twin`'s state if the twin is on the path there
+/// (`ForecastPath::check` at `forecast_path_tolerance_k`, and within `forecast_path_span_s` of
+/// when it was made); `None` if a new one is to be made. Its arrivals and removal time stand (cut
+/// to a horizon from now); what taking the product off now gives (`rest_now`) is kept from
+/// `published` while it is less than [`REST_CHECK_INTERVAL_S`] old, the resolution of the removal
+/// time, and else made anew from now (a rest look-ahead: the confirmation's work).
+pub fn confirm(
+    path: &ForecastPath,
+    published: &Forecast,
+    twin: &Twin,
+    tracker: &DonenessTracker,
+    inputs: &Inputs,
+) -> Result<Option<Forecast>, TwinError> {
+    let config = tracker.config();
+    let made = &path.forecast;
+    let now_s = twin.outputs().time_s;
+    if config.forecast_path_tolerance_k <= 0.0 || now_s > made.made_at_s + config.forecast_path_span_s + 1e-9 {
+        return Ok(None);
+    }
+    let (cold_spot_c, _) = tracker.cold_spot(twin);
+    let Some(check) = path.check(
+        twin,
+        cold_spot_c,
+        inputs,
+        config.forecast_path_tolerance_k,
+        config.forecast_path_pan_tolerance_k,
+    ) else {
+        return Ok(None);
+    };
+    let (rest_now, work) = match published.rest_now {
+        Some(rest) if now_s - rest.removed_at_s < REST_CHECK_INTERVAL_S - 1e-9 => (rest, 0),
+        _ => rest_from(&TwinAhead::new(twin, tracker), &tracker.lethality(), config, inputs)?,
+    };
+    Ok(Some(Forecast {
+        rest_now: Some(rest_now),
+        newton_iterations: work,
+        confirmed: Some(check),
+        ..cut(made, now_s + config.horizon_s)
+    }))
 }
 
 /// [`forecast`] on the 1D column of `column` (built by [`ColumnModel::axis_of`] the twin's scene)
@@ -342,20 +479,20 @@ pub fn column_forecast(
     column: &ColumnModel,
 ) -> Result<Forecast, TwinError> {
     let start = ColumnAhead::new(ColumnTwin::from_axis(column.clone(), twin)?, tracker);
-    let made = forecast_ahead(&start, &tracker.lethality(), tracker.config(), inputs)?;
+    let (made, _) = forecast_ahead(&start, &tracker.lethality(), tracker.config(), inputs)?;
     Ok(Forecast {
         engine: ForecastEngine::Column,
         ..made
     })
 }
 
-/// [`forecast`] on what `twin` runs ahead.
+/// [`forecast`] on what `twin` runs ahead, and the nominal look-ahead's path on the pan.
 pub(super) fn forecast_ahead<A: Ahead>(
     twin: &A,
     lethality: &Lethality,
     config: &DonenessConfig,
     inputs: &Inputs,
-) -> Result<Forecast, TwinError> {
+) -> Result<(Forecast, Vec<PathSample>), TwinError> {
     let made_at_s = twin.time_s();
     let resting = twin.resting();
     let clock_s = twin.clock_s();
@@ -448,7 +585,7 @@ pub(super) fn forecast_ahead<A: Ahead>(
         };
         (Some(now), remove_at)
     };
-    Ok(Forecast {
+    let forecast = Forecast {
         made_at_s,
         horizon_s: until_s - made_at_s,
         core,
@@ -461,5 +598,7 @@ pub(super) fn forecast_ahead<A: Ahead>(
             + rest_work.get(),
         engine: ForecastEngine::Fork,
         check: None,
-    })
+        confirmed: None,
+    };
+    Ok((forecast, nominal.path))
 }

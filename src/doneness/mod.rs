@@ -12,11 +12,15 @@
 mod ahead;
 mod engine;
 mod forecast;
+mod path;
 mod pending;
 
 pub use engine::{checked_column_forecast, ColumnPlan};
-pub use forecast::{column_forecast, describe_arrival, forecast, Arrival, EngineCheck, Forecast, RestOutlook};
-pub use pending::{ForecastBy, PendingForecast};
+pub use forecast::{
+    column_forecast, confirm, describe_arrival, forecast, forecast_along, Arrival, EngineCheck, Forecast, RestOutlook,
+};
+pub use path::{ForecastPath, PathCheck, PathSample};
+pub use pending::{ForecastBy, Made, PendingForecast};
 
 use serde::{Deserialize, Serialize};
 

@@ -3,7 +3,7 @@
 
 use std::sync::Arc;
 
-use super::{checked_column_forecast, forecast, ColumnPlan, DonenessTracker, Forecast};
+use super::{checked_column_forecast, forecast, forecast_along, ColumnPlan, DonenessTracker, Forecast, ForecastPath};
 use crate::twin::column::ColumnModel;
 use crate::twin::{Inputs, Twin};
 
@@ -12,6 +12,8 @@ use crate::twin::{Inputs, Twin};
 pub enum ForecastBy {
     /// The fork of the 2D twin.
     Fork,
+    /// The fork of the 2D twin, its path kept for the forecasts that follow (`doneness::path`).
+    ForkAlongPath,
     /// The checked column engine (`doneness::checked_column_forecast`) on this column model.
     Column(Arc<ColumnModel>, ColumnPlan),
 }
@@ -27,8 +29,11 @@ pub struct PendingForecast {
 enum Progress {
     Asked(Box<(Twin, DonenessTracker, Inputs, ForecastBy)>),
     Making,
-    Made(Box<Result<Forecast, String>>),
+    Made(Box<Result<Made, String>>),
 }
+
+/// A made forecast and, by [`ForecastBy::ForkAlongPath`], its path.
+pub type Made = (Forecast, Option<Arc<ForecastPath>>);
 
 impl PendingForecast {
     /// A forecast of `twin` as it is now (a fork of it is kept), with `inputs` held, by the fork.
@@ -63,8 +68,13 @@ impl PendingForecast {
         };
         let (twin, tracker, inputs, by) = *asked;
         let make = || match &by {
-            ForecastBy::Fork => forecast(&twin, &tracker, &inputs),
-            ForecastBy::Column(column, plan) => checked_column_forecast(&twin, &tracker, &inputs, column, *plan),
+            ForecastBy::Fork => forecast(&twin, &tracker, &inputs).map(|f| (f, None)),
+            ForecastBy::ForkAlongPath => {
+                forecast_along(&twin, &tracker, &inputs).map(|(f, path)| (f, Some(Arc::new(path))))
+            }
+            ForecastBy::Column(column, plan) => {
+                checked_column_forecast(&twin, &tracker, &inputs, column, *plan).map(|f| (f, None))
+            }
         };
         // A panic in a look-ahead is reported as this forecast's failure, not left for the
         // waiter to find out by timing out.
@@ -79,7 +89,7 @@ impl PendingForecast {
 
     /// The forecast if it has been made; `None` while it is asked for or being made (nothing is
     /// made or waited for here).
-    pub fn try_take(&self) -> Option<Result<Forecast, String>> {
+    pub fn try_take(&self) -> Option<Result<Made, String>> {
         match &*self.lock() {
             Progress::Made(made) => Some((**made).clone()),
             Progress::Asked(_) | Progress::Making => None,
@@ -87,7 +97,7 @@ impl PendingForecast {
     }
 
     /// The forecast: made here if no one has begun it, else waited for.
-    pub fn take(&self) -> Result<Forecast, String> {
+    pub fn take(&self) -> Result<Made, String> {
         let mut progress = self.lock();
         loop {
             match &*progress {

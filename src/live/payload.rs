@@ -208,6 +208,19 @@ pub struct Doneness {
     pub forecast_check_made_at_s: Option<f64>,
     pub forecast_check_difference_s: Option<f64>,
     pub forecast_check_agrees: Option<bool>,
+    /// With `doneness.forecast_path_tolerance_k` (`doneness::path`): a forecast published again
+    /// because the twin is on its path — when it was last found there (s since placement) and its
+    /// core's and cold spot's distance from the path then (K). Absent for a forecast made anew.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub forecast_confirmed_at_s: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub forecast_path_core_deviation_k: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub forecast_path_cold_spot_deviation_k: Option<f64>,
+    /// With a confirmed forecast: the removal the rest peaks below are for (s since placement; made
+    /// anew every 30 s on the path, so at most that much before now).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rest_removed_at_s: Option<f64>,
     /// The cold spot on the pan at the present plan: nominal, earliest and latest of the range.
     pub cold_spot_target_at_s: Option<f64>,
     pub cold_spot_target_earliest_s: Option<f64>,
@@ -329,6 +342,13 @@ impl Doneness {
             forecast_check_made_at_s: f.and_then(|f| f.check).map(|c| c.made_at_s),
             forecast_check_difference_s: f.and_then(|f| f.check).map(|c| c.difference_s),
             forecast_check_agrees: f.and_then(|f| f.check).map(|c| c.agrees),
+            forecast_confirmed_at_s: f.and_then(|f| f.confirmed).map(|c| c.at_s),
+            forecast_path_core_deviation_k: f.and_then(|f| f.confirmed).map(|c| c.core_deviation_k),
+            forecast_path_cold_spot_deviation_k: f.and_then(|f| f.confirmed).map(|c| c.cold_spot_deviation_k),
+            rest_removed_at_s: f
+                .filter(|f| f.confirmed.is_some())
+                .and_then(|f| f.rest_now)
+                .map(|r| r.removed_at_s),
             cold_spot_target_at_s: f.and_then(|f| f.cold_spot.at_s),
             cold_spot_target_earliest_s: f.and_then(|f| f.cold_spot.earliest_s),
             cold_spot_target_latest_s: f.and_then(|f| f.cold_spot.latest_s),

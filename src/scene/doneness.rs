@@ -60,6 +60,18 @@ pub struct DonenessConfig {
     /// With the column engine: every this many forecasts the fork is made too and the two
     /// compared (–); the first forecast of a cook and every one after a disagreement is checked.
     pub forecast_check_every: usize,
+    /// The forecast's path (`doneness::path`, issue #22): with the fork, a due forecast is the last
+    /// one published again, confirmed, while the twin's core and cold spot stay within this of that
+    /// forecast's path (K), the plan holds and the product is not turned; else it is made anew.
+    /// 0: every forecast made anew. 0.05 K: near an arrival the cold spot rises 0.005–0.01 K/s, so
+    /// a twin that far off its path arrives 5–10 s off, within 1 % of a cook (docs/model.md).
+    pub forecast_path_tolerance_k: f64,
+    /// A forecast is confirmed on its path at most this long after it was made (s of the hob's
+    /// time); its look-ahead runs this much beyond the horizon, so that a confirmed forecast still
+    /// looks a whole horizon ahead.
+    pub forecast_path_span_s: f64,
+    /// The plan holds while the pan the twin is given stays within this of the one the path held (K).
+    pub forecast_path_pan_tolerance_k: f64,
     /// Relative uncertainty of the contact conductance H_c for the forecast's range (–):
     /// calibrated 189 W/m²K against the Table 1 value 200 (docs/validation.md).
     pub contact_conductance_uncertainty: f64,
@@ -85,6 +97,9 @@ impl Default for DonenessConfig {
             forecast_lag_s: 2.0,
             forecast_engine: ForecastEngine::Fork,
             forecast_check_every: 6,
+            forecast_path_tolerance_k: 0.05,
+            forecast_path_span_s: 300.0,
+            forecast_path_pan_tolerance_k: 0.5,
             contact_conductance_uncertainty: 0.1,
             rest_s: 300.0,
             browning_c: 140.0,
@@ -123,6 +138,9 @@ impl DonenessConfig {
             ("forecast_lag_s", self.forecast_lag_s),
             ("forecast_mechanics_interval_s", self.forecast_mechanics_interval_s),
             ("contact_conductance_uncertainty", self.contact_conductance_uncertainty),
+            ("forecast_path_tolerance_k", self.forecast_path_tolerance_k),
+            ("forecast_path_pan_tolerance_k", self.forecast_path_pan_tolerance_k),
+            ("forecast_path_span_s", self.forecast_path_span_s),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 out.push((key.into(), format!("must be ≥ 0 (got {v})")));

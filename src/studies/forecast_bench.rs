@@ -138,6 +138,16 @@ pub fn state_set() -> Vec<ForecastState> {
 /// A twin of `scene` on a pan held at the state's temperature, brought to the state in the live
 /// twin's one-second steps, with its doneness tracker and the held inputs.
 pub fn prepare(scene: &Scene, state: &ForecastState) -> Result<(Twin, doneness::DonenessTracker, Inputs), TwinError> {
+    prepare_with(scene, state, &mut |_, _, _| Ok(()))
+}
+
+/// [`prepare`], calling `each_step` with the twin after every step before the state's time (its
+/// turn or removal made), as a live twin's forecasts would see it.
+pub fn prepare_with(
+    scene: &Scene,
+    state: &ForecastState,
+    each_step: &mut dyn FnMut(&Twin, &doneness::DonenessTracker, &Inputs) -> Result<(), TwinError>,
+) -> Result<(Twin, doneness::DonenessTracker, Inputs), TwinError> {
     let mut twin = Twin::new(scene.with_measured_pan(state.pan_c))?;
     twin.place_product()?;
     let mut tracker = doneness::DonenessTracker::new(&scene.doneness, &twin);
@@ -163,8 +173,87 @@ pub fn prepare(scene: &Scene, state: &ForecastState) -> Result<(Twin, doneness::
                 }
             }
         }
+        if twin.outputs().time_s < state.at_s - 1e-9 {
+            each_step(&twin, &tracker, &inputs)?;
+        }
     }
     Ok((twin, tracker, inputs))
+}
+
+/// The forecast a twin on the path engine publishes at a state, and what its forecasts cost on
+/// the way there.
+pub struct AlongPath {
+    /// The forecast at the state: the last one confirmed on its path, or made anew there.
+    pub forecast: doneness::Forecast,
+    /// Whether the one at the state was made anew (not confirmed on a path).
+    pub made_at_state: bool,
+    /// Wall time of the forecast at the state (s): the check, or the check and a new forecast.
+    pub at_state_s: f64,
+    /// Forecasts due from placement to the state (the one at the state included), those made
+    /// anew, and their wall time in all (s).
+    pub due: usize,
+    pub made: usize,
+    pub total_s: f64,
+    /// The median wall time of a due forecast on the way (s).
+    pub median_s: f64,
+}
+
+/// The path engine (`doneness::path`) from placement to `state`: a forecast due every
+/// `forecast_interval_s` of the twin's time, the last one published again while the twin stays
+/// within `tolerance_k` of its path (the scene's other path settings), else made anew.
+pub fn along_path(scene: &Scene, state: &ForecastState, tolerance_k: f64) -> Result<AlongPath, TwinError> {
+    let mut scene = scene.clone();
+    scene.doneness.forecast_path_tolerance_k = tolerance_k;
+    let (scene, interval_s) = (&scene, scene.doneness.forecast_interval_s);
+    let mut last: Option<(doneness::Forecast, doneness::ForecastPath)> = None;
+    let (mut due, mut made, mut walls_s, mut next_due_s) = (0, 0, Vec::new(), 0.0);
+    let step = |twin: &Twin,
+                tracker: &doneness::DonenessTracker,
+                inputs: &Inputs,
+                last: &mut Option<(doneness::Forecast, doneness::ForecastPath)>|
+     -> Result<(f64, bool), TwinError> {
+        let started = std::time::Instant::now();
+        let confirmed = match last.as_ref() {
+            Some((published, path)) => doneness::confirm(path, published, twin, tracker, inputs)?,
+            None => None,
+        };
+        let renewed = match (confirmed, last.as_mut()) {
+            (Some(again), Some((published, _))) => {
+                *published = again;
+                false
+            }
+            _ => {
+                *last = Some(doneness::forecast_along(twin, tracker, inputs)?);
+                true
+            }
+        };
+        Ok((started.elapsed().as_secs_f64(), renewed))
+    };
+    let (twin, tracker, inputs) = prepare_with(scene, state, &mut |twin, tracker, inputs| {
+        if twin.outputs().time_s >= next_due_s - 1e-9 {
+            next_due_s = twin.outputs().time_s + interval_s;
+            let (wall_s, renewed) = step(twin, tracker, inputs, &mut last)?;
+            due += 1;
+            made += usize::from(renewed);
+            walls_s.push(wall_s);
+        }
+        Ok(())
+    })?;
+    let (at_state_s, made_at_state) = step(&twin, &tracker, &inputs, &mut last)?;
+    let (forecast, _) = last.expect("a forecast was made at the state at the latest");
+    Ok(AlongPath {
+        forecast,
+        made_at_state,
+        at_state_s,
+        due: due + 1,
+        made: made + usize::from(made_at_state),
+        total_s: walls_s.iter().sum::<f64>() + at_state_s,
+        median_s: {
+            walls_s.push(at_state_s);
+            walls_s.sort_by(f64::total_cmp);
+            walls_s[walls_s.len() / 2]
+        },
+    })
 }
 
 /// Whether a candidate's time agrees with the reference's: both absent, or within 1 % of the
@@ -177,9 +266,13 @@ pub fn agrees(reference: Option<f64>, candidate: Option<f64>) -> bool {
     }
 }
 
-/// The times a forecast gives, by name, for the comparison.
-pub fn forecast_times(f: &doneness::Forecast) -> Vec<(&'static str, Option<f64>)> {
-    let rest = f.rest_now.as_ref();
+/// The times a forecast gives, by name, for the comparison: issue #22's — the core, the cold
+/// spot, the lethality target (each with its range) and the removal time — and, for a resting
+/// product, the rest's (then the forecast itself). On the pan the outlook of a removal now is left
+/// out: the path engine makes it every 30 s only, the removal time's
+/// resolution (docs/model.md, "the forecast's path").
+pub fn forecast_times(f: &doneness::Forecast, resting: bool) -> Vec<(&'static str, Option<f64>)> {
+    let rest = f.rest_now.as_ref().filter(|_| resting);
     vec![
         ("core", f.core.at_s),
         ("core earliest", f.core.earliest_s),
@@ -294,6 +387,7 @@ pub fn run_set(
     scenes_dir: &std::path::Path,
     repeats: usize,
     radial: Option<(usize, f64, f64)>,
+    path_tolerance_k: f64,
     log: &mut dyn FnMut(&str),
 ) -> Result<String, TwinError> {
     if radial.is_some_and(|(n, side, axis)| n == 0 || [side, axis].iter().any(|g| !(g.is_finite() && *g >= 1.0))) {
@@ -305,6 +399,11 @@ pub fn run_set(
         return Err(TwinError::InvalidInput(
             "the forecast benchmark needs at least 1 repeat".into(),
         ));
+    }
+    if !(path_tolerance_k.is_finite() && path_tolerance_k >= 0.0) {
+        return Err(TwinError::InvalidInput(format!(
+            "the path engine's tolerance must be ≥ 0 K (got {path_tolerance_k})"
+        )));
     }
     let fmt = |t: Option<f64>| t.map_or("–".to_string(), |t| format!("{t:.0}"));
     let pair = |a: Option<f64>, b: Option<f64>| format!("{} / {}", fmt(a), fmt(b));
@@ -318,6 +417,11 @@ pub fn run_set(
         "| # | state | continued: core / cold spot / safe (s) | full fork's difference | column's difference | full within 1 % or 5 s | column within |\n|---|---|---|---|---|---|---|\n",
     );
     let (mut full_true, mut column_true) = (0, 0);
+    let mut path_table = String::from(
+        "| # | state | forecasts due / made anew on the way | the one at the state | its worst difference from the full fork | within 1 % or 5 s of the full fork | of the twin's future | at the state (ms) | per due forecast on the way: median / mean (ms) |\n|---|---|---|---|---|---|---|---|---|\n",
+    );
+    let (mut path_ms, mut path_median_ms, mut path_mean_ms) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut path_agreeing, mut path_true) = (0, 0);
     // A forecast's nominal times against the continuation: the worst difference, and whether
     // every one agrees.
     let against_truth = |truth: &Continued, f: Option<&doneness::Forecast>| -> (String, bool) {
@@ -366,6 +470,46 @@ pub fn run_set(
         // A column that fails is a row that says so, not the end of the comparison.
         let cheap = timed(repeats, || doneness::column_forecast(&twin, &tracker, &inputs, column));
         let truth = continued(&twin, &tracker, &inputs)?;
+        if path_tolerance_k > 0.0 {
+            let along = along_path(scene, state, path_tolerance_k)?;
+            let resting = state.removed_at_s.is_some();
+            let times: Vec<_> = forecast_times(&full.forecast, resting)
+                .into_iter()
+                .zip(forecast_times(&along.forecast, resting))
+                .collect();
+            let all_agree = times.iter().all(|((_, a), (_, b))| agrees(*a, *b));
+            path_agreeing += usize::from(all_agree);
+            let worst = times
+                .iter()
+                .filter_map(|((name, a), (_, b))| Some((name, (*b)? - (*a)?, 100.0 * ((*b)? - (*a)?) / (*a)?)))
+                .max_by(|x, y| x.1.abs().total_cmp(&y.1.abs()));
+            let (_, truth_ok) = against_truth(&truth, Some(&along.forecast));
+            path_true += usize::from(truth_ok);
+            let which = match (along.made_at_state, along.forecast.confirmed) {
+                (false, Some(c)) => format!(
+                    "made at {:.0} s, confirmed (core {:+.3} K, cold spot {:+.3} K off its path)",
+                    along.forecast.made_at_s, c.core_deviation_k, c.cold_spot_deviation_k
+                ),
+                _ => "made anew".to_string(),
+            };
+            let mean_ms = 1e3 * along.total_s / along.due as f64;
+            path_table.push_str(&format!(
+                "| {} | {} | {} / {} | {which} | {} | {} | {} | {:.3} | {:.3} / {:.1} |\n",
+                k + 1,
+                state.describe(),
+                along.due,
+                along.made,
+                worst.map_or("–".into(), |(name, d, pct)| format!("{name} {d:+.1} s ({pct:+.2} %)")),
+                if all_agree { "yes" } else { "**no**" },
+                if truth_ok { "yes" } else { "**no**" },
+                1e3 * along.at_state_s,
+                1e3 * along.median_s,
+                mean_ms,
+            ));
+            path_ms.push(1e3 * along.at_state_s);
+            path_median_ms.push(1e3 * along.median_s);
+            path_mean_ms.push(mean_ms);
+        }
         let (full_text, full_ok) = against_truth(&truth, Some(&full.forecast));
         let (column_text, column_ok) = against_truth(&truth, cheap.as_ref().ok().map(|c| &c.forecast));
         full_true += usize::from(full_ok);
@@ -399,7 +543,11 @@ pub fn run_set(
             }
         };
         let (f, c) = (&full.forecast, &cheap.forecast);
-        let times: Vec<_> = forecast_times(f).into_iter().zip(forecast_times(c)).collect();
+        let resting = state.removed_at_s.is_some();
+        let times: Vec<_> = forecast_times(f, resting)
+            .into_iter()
+            .zip(forecast_times(c, resting))
+            .collect();
         let all_agree = times.iter().all(|((_, a), (_, b))| agrees(*a, *b));
         agreeing += usize::from(all_agree);
         let worst = times
@@ -458,6 +606,21 @@ pub fn run_set(
          {full_true} of {n} states for the full fork, {column_true} of {n} for the column.\n\n{truth_table}",
         n = full_ms.len()
     ));
+    if !path_ms.is_empty() {
+        table.push_str(&format!(
+            "\nThe path engine (`doneness::path`, tolerance {path_tolerance_k} K, a forecast due every \
+             `forecast_interval_s` from placement): at the state {:.3} ms median, {:.3} ms at #2 (target 20 ms), \
+             {:.3} ms at #10 (target 50 ms); per due forecast on the way there, the median over the states of \
+             each state's median {:.3} ms and of its mean {:.1} ms; every time within 1 % or 5 s of the full \
+             fork's on {path_agreeing} of {n} states, of the twin's own future on {path_true} of {n}.\n\n{path_table}",
+            median(&path_ms),
+            path_ms[1],
+            path_ms[9],
+            median(&path_median_ms),
+            median(&path_mean_ms),
+            n = path_ms.len()
+        ));
+    }
     Ok(table)
 }
 

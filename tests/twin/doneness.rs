@@ -3,7 +3,9 @@
 
 use crate::common;
 
-use hobtwin::doneness::{forecast, DonenessConfig, DonenessState, DonenessTracker, GROUND_BEEF_TARGET_C};
+use hobtwin::doneness::{
+    confirm, forecast, forecast_along, DonenessConfig, DonenessState, DonenessTracker, GROUND_BEEF_TARGET_C,
+};
 use hobtwin::physics::lethality::{LethalityLedger, ThermalDeath};
 use hobtwin::physics::material::ZERO_CELSIUS_K;
 use hobtwin::twin::{Inputs, Twin};
@@ -516,4 +518,92 @@ fn the_column_engine_reports_its_check_and_hands_over_to_the_fork_where_it_disag
             made.newton_iterations
         );
     }
+}
+
+/// Goal (issue #22, `doneness::path`): a forecast confirmed on its path 40 s after it was made
+/// gives every time a new forecast of that state gives, within 1 % or 5 s (its rest outlook of a
+/// removal now remade where it is 30 s old); a turn, a pan moved beyond the tolerance or a twin
+/// off its path is not confirmed.
+#[test]
+fn a_forecast_confirmed_on_its_path_says_what_a_new_one_would() {
+    let scene = common::shipped("burger-f2.toml");
+    assert!(
+        scene.doneness.forecast_path_tolerance_k > 0.0,
+        "the path engine is the default"
+    );
+    let mut twin = Twin::new(scene.with_measured_pan(137.0)).unwrap();
+    twin.place_product().unwrap();
+    let mut tracker = DonenessTracker::new(&scene.doneness, &twin);
+    for _ in 0..120 {
+        twin.step(1.0, &pan(137.0)).unwrap();
+        tracker.update(&twin);
+    }
+    let (made, path) = forecast_along(&twin, &tracker, &pan(137.0)).unwrap();
+    for _ in 0..40 {
+        twin.step(1.0, &pan(137.0)).unwrap();
+        tracker.update(&twin);
+    }
+    let again = confirm(&path, &made, &twin, &tracker, &pan(137.0))
+        .unwrap()
+        .expect("on its path 40 s on");
+    let fresh = forecast(&twin, &tracker, &pan(137.0)).unwrap();
+    let check = again.confirmed.unwrap();
+    assert!((check.at_s - 160.0).abs() < 1e-9, "{check:?}");
+    assert!(check.core_deviation_k.abs() <= 0.05 && check.cold_spot_deviation_k.abs() <= 0.05);
+    assert_eq!(again.made_at_s, made.made_at_s);
+    assert!(
+        (again.made_at_s + again.horizon_s - (160.0 + 1800.0)).abs() < 1e-9,
+        "a whole horizon from now"
+    );
+    let rest = again.rest_now.unwrap();
+    assert!(
+        (rest.removed_at_s - 160.0).abs() < 1e-9,
+        "the removal-now outlook is from now: {rest:?}"
+    );
+    let times = |f: &hobtwin::doneness::Forecast| {
+        [
+            f.core.at_s,
+            f.core.earliest_s,
+            f.core.latest_s,
+            f.cold_spot.at_s,
+            f.cold_spot.earliest_s,
+            f.cold_spot.latest_s,
+            f.safe.at_s,
+            f.remove_at_s,
+            Some(f.rest_now.unwrap().cold_spot_peak_at_s),
+        ]
+    };
+    for (k, (a, b)) in times(&again).into_iter().zip(times(&fresh)).enumerate() {
+        match (a, b) {
+            (Some(a), Some(b)) => assert!((a - b).abs() <= (0.01 * b).max(5.0), "time {k}: {a} against {b}"),
+            (a, b) => assert_eq!(a, b, "time {k}: reached by one only"),
+        }
+    }
+    assert!(
+        confirm(&path, &made, &twin, &tracker, &pan(140.0)).unwrap().is_none(),
+        "another pan"
+    );
+    let mut off = twin.fork();
+    off.flip_product().unwrap();
+    off.flip_product().unwrap();
+    assert!(
+        confirm(&path, &made, &off, &tracker, &pan(137.0)).unwrap().is_none(),
+        "turned"
+    );
+    let mut hotter = twin.fork();
+    hotter.step(10.0, &pan(137.0)).unwrap();
+    assert!(
+        confirm(&path, &made, &hotter, &tracker, &pan(137.0)).unwrap().is_some(),
+        "ten more seconds on the same path"
+    );
+    let mut other_plan = twin.fork();
+    for _ in 0..120 {
+        other_plan.step(1.0, &pan(200.0)).unwrap();
+    }
+    let confirmed = confirm(&path, &made, &other_plan, &tracker, &pan(137.0)).unwrap();
+    assert!(
+        confirmed.is_none(),
+        "a twin heated 120 s at 200 °C is off its path: {:?}",
+        confirmed.and_then(|f| f.confirmed)
+    );
 }

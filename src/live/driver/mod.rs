@@ -14,7 +14,8 @@ use std::collections::{BTreeMap, HashMap};
 use std::sync::{Arc, Mutex};
 
 use crate::doneness::{
-    DonenessReport, DonenessState, DonenessTracker, Forecast, ForecastBy, ForecastEngine, PendingForecast,
+    DonenessReport, DonenessState, DonenessTracker, Forecast, ForecastBy, ForecastEngine, ForecastPath, Made,
+    PendingForecast,
 };
 use crate::live::forecast_pool::ForecastPool;
 use crate::live::payload::{EstimatedProduct, Event, EventKind};
@@ -173,6 +174,8 @@ pub struct HobDriver {
     /// Doneness of the product being cooked or resting, and the latest forecast.
     doneness: Option<DonenessTracker>,
     forecast: Option<Forecast>,
+    /// The path of the latest forecast made anew, where its engine keeps one (`doneness::path`).
+    path: Option<Arc<ForecastPath>>,
     /// A forecast asked for and not yet published.
     pending: Option<Asked>,
     /// Source time at which the next forecast is due (s).
@@ -220,6 +223,7 @@ impl HobDriver {
             removed: false,
             doneness: None,
             forecast: None,
+            path: None,
             pending: None,
             forecast_due_s: f64::NEG_INFINITY,
             forecast_interval_s: None,
@@ -462,18 +466,20 @@ impl HobDriver {
         let now = tracker.update(twin)?;
         let config = tracker.config().clone();
         let interval = self.forecast_interval_s.unwrap_or(config.forecast_interval_s);
-        let publish = |made: Result<Forecast, String>,
+        let publish = |made: Result<Made, String>,
                        asked_at_s: f64,
                        due_s: &mut f64,
                        forecast: &mut Option<Forecast>,
+                       path: &mut Option<Arc<ForecastPath>>,
                        column: &mut ColumnEngine| {
             match made {
-                Ok(mut f) => {
+                Ok((mut f, made_path)) => {
                     // A costly forecast defers the next one: its share of a core stays bounded.
                     let work = f.newton_iterations as f64 / config.forecast_newton_per_interval as f64;
                     *due_s = asked_at_s + interval * work.max(1.0);
                     column.note(&mut f);
                     *forecast = Some(f);
+                    *path = made_path;
                 }
                 Err(e) => tracing::warn!("doneness forecast failed: {e}"),
             }
@@ -494,6 +500,7 @@ impl HobDriver {
                             asked.at_s,
                             &mut self.forecast_due_s,
                             &mut self.forecast,
+                            &mut self.path,
                             &mut self.column,
                         );
                         self.pending = None;
@@ -507,9 +514,30 @@ impl HobDriver {
                 }
             }
         }
-        if interval > 0.0 && self.pending.is_none() && at_s >= self.forecast_due_s - STEP_TOLERANCE_S {
+        let due = interval > 0.0 && self.pending.is_none() && at_s >= self.forecast_due_s - STEP_TOLERANCE_S;
+        // On its path the last forecast is published again, now, instead of made anew
+        // (`doneness::path`); the same at the same step live and offline.
+        let confirmed = match (&self.path, &self.forecast) {
+            (Some(path), Some(published)) if due => crate::doneness::confirm(path, published, twin, tracker, inputs)
+                .unwrap_or_else(|e| {
+                    tracing::warn!("confirming the doneness forecast on its path failed, one is made anew: {e}");
+                    None
+                }),
+            _ => None,
+        };
+        if let Some(again) = confirmed {
+            publish(
+                Ok((again, self.path.clone())),
+                at_s,
+                &mut self.forecast_due_s,
+                &mut self.forecast,
+                &mut self.path,
+                &mut self.column,
+            );
+        } else if due {
             self.forecast_due_s = at_s + interval;
             let by = match config.forecast_engine {
+                ForecastEngine::Fork if config.forecast_path_tolerance_k > 0.0 => ForecastBy::ForkAlongPath,
                 ForecastEngine::Fork => ForecastBy::Fork,
                 ForecastEngine::Column => self.column.next(twin, config.forecast_check_every),
             };
@@ -530,6 +558,7 @@ impl HobDriver {
                     at_s,
                     &mut self.forecast_due_s,
                     &mut self.forecast,
+                    &mut self.path,
                     &mut self.column,
                 );
             }
@@ -560,6 +589,7 @@ impl HobDriver {
         self.power = None;
         self.doneness = None;
         self.forecast = None;
+        self.path = None;
         self.pending = None;
         self.forecast_due_s = f64::NEG_INFINITY;
         self.column = ColumnEngine::Unbuilt;
@@ -630,6 +660,7 @@ impl HobDriver {
                         self.doneness = Some(tracker);
                         self.estimation.place(scene);
                         self.forecast = None;
+                        self.path = None;
                         self.pending = None;
                         self.forecast_due_s = f64::NEG_INFINITY;
                         self.scene = name;

@@ -221,7 +221,10 @@ async fn measure(
                     return;
                 };
                 let time_s = d["time_s"].as_f64();
-                let made_at_s = d["forecast_made_at_s"].as_f64();
+                // Since it was made, or last confirmed on its path (`doneness::path`).
+                let made_at_s = d["forecast_confirmed_at_s"]
+                    .as_f64()
+                    .or(d["forecast_made_at_s"].as_f64());
                 let mut ages = ages.lock().expect("lock");
                 match (time_s, made_at_s) {
                     (Some(t), Some(m)) => ages.0.push(t - m),

@@ -296,6 +296,11 @@ pub struct ForecastArgs {
     /// (1: graded toward the side only).
     #[arg(long, default_value_t = 1.0)]
     radial_axis_grading: f64,
+    /// With `--states`: also the path engine (`doneness.forecast_path_tolerance_k`) at this
+    /// tolerance (K), its forecasts due every `forecast_interval_s` from placement to each state;
+    /// 0: not measured.
+    #[arg(long, default_value_t = 0.0)]
+    path_tolerance: f64,
 }
 
 pub fn bench(args: BenchArgs) -> Result<()> {
@@ -388,7 +393,9 @@ pub fn bench(args: BenchArgs) -> Result<()> {
         }
         Some(Study::Forecast(a)) if a.states => {
             let radial = a.radial_elements.map(|n| (n, a.radial_grading, a.radial_axis_grading));
-            let table = forecast_bench::run_set(&a.scenes_dir, a.repeats, radial, &mut |line| eprintln!("{line}"))?;
+            let table = forecast_bench::run_set(&a.scenes_dir, a.repeats, radial, a.path_tolerance, &mut |line| {
+                eprintln!("{line}")
+            })?;
             finish(&table, a.markdown)
         }
         Some(Study::Forecast(a)) => {
