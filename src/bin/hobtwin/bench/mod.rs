@@ -38,8 +38,7 @@ impl BenchArgs {
 
 #[derive(clap::Subcommand)]
 pub enum Study {
-    /// Refinement study and timing: wall time per cook against the probes' error relative to the
-    /// finest level.
+    /// Refinement study: wall time per cook against the probes' error to the finest level.
     Refinement(RefinementArgs),
     /// Work-precision: for each scene, runs every tier (full, no mechanics, heat only, 1D), with a
     /// simulated and a measured pan, at each mesh level, time step and integrator; times each
@@ -57,8 +56,7 @@ pub enum Study {
     /// Recorder benchmark: messages per second published to a recorder in this process, and how
     /// many it received and wrote (count in = count written).
     Record(RecordArgs),
-    /// Forecast benchmark: the wall time of one doneness forecast (a forked look-ahead of a
-    /// measured-pan twin) and its share of one core at one forecast per 5 s.
+    /// Forecast benchmark: one doneness forecast's wall time and share of a core; `--states`.
     Forecast(ForecastArgs),
     /// Estimation benchmark: emulated cooks of products drawn from the scene's prior, each
     /// followed by the nominal twin and by the estimating one; core RMSE against the emulated
@@ -274,9 +272,8 @@ pub struct ForecastArgs {
     /// Turn the product over at these times since placement (s), before `--at`.
     #[arg(long, value_delimiter = ',')]
     flip_at: Vec<f64>,
-    /// Instead of one state: the set of 21 states the forecast engines are compared on (F2 and
-    /// F5, burger and gel, before and after a turn, resting), the shipped scenes loaded from
-    /// `--scenes-dir`; a table with a row per state.
+    /// Instead of one state: the 21 states the engines are compared on (F2, F5, burger, gel,
+    /// before and after a turn, resting; shipped scenes from `--scenes-dir`), a row each.
     #[arg(long)]
     states: bool,
     /// Where the shipped scenes are, for `--states`.
@@ -285,20 +282,17 @@ pub struct ForecastArgs {
     /// Also write the `--states` table as Markdown to this file.
     #[arg(long)]
     markdown: Option<PathBuf>,
-    /// With `--states`: the product's elements along r instead of each scene's (the reference on
-    /// a finer radial mesh).
+    /// With `--states`: the product's elements along r instead of each scene's.
     #[arg(long)]
     radial_elements: Option<usize>,
     /// With `--radial-elements`: the ratio of the largest element along r to the one at the side.
     #[arg(long, default_value_t = 1.0)]
     radial_grading: f64,
-    /// With `--radial-elements`: the ratio of the largest element along r to the one on the axis
-    /// (1: graded toward the side only).
+    /// With `--radial-elements`: the largest element along r over the one on the axis.
     #[arg(long, default_value_t = 1.0)]
     radial_axis_grading: f64,
     /// With `--states`: also the path engine (`doneness.forecast_path_tolerance_k`) at this
-    /// tolerance (K), its forecasts due every `forecast_interval_s` from placement to each state;
-    /// 0: not measured.
+    /// tolerance (K), forecasts due every `forecast_interval_s` from placement; 0: not measured.
     #[arg(long, default_value_t = 0.0)]
     path_tolerance: f64,
 }
