@@ -46,22 +46,36 @@ pub fn probe_c(column: &ColumnTwin, height_m: f64, depth_m: f64) -> f64 {
     column.axis_temperatures_c(&[z]).next().unwrap_or(f64::NAN)
 }
 
-/// A column of `draw` run from placement over the pan temperatures `grid_c` (°C, one per step of
-/// `step_s`), observed every `observe_every` steps and at the `probes` (in step order).
+/// What a member is re-run over: the measured pan from placement and the turns.
+#[derive(Debug, Clone, Copy)]
+pub struct CookHistory<'a> {
+    /// The pan at placement (°C).
+    pub first_pan_c: f64,
+    /// The pan held over each member step since placement (°C).
+    pub grid_c: &'a [f64],
+    /// The product was turned over after these many steps (ascending).
+    pub flips: &'a [usize],
+}
+
+/// A column of `draw` run from placement over `cook`, in steps of `step_s` (s), observed every
+/// `observe_every` steps and at the `probes` (in step order).
 pub fn run(
     scene: &Scene,
     draw: &ProductDraw,
-    first_pan_c: f64,
-    grid_c: &[f64],
+    cook: CookHistory,
     step_s: f64,
     observe_every: usize,
     probes: &[ProbeAt],
 ) -> Result<Run, TwinError> {
-    let mut column = placed_column(scene, draw, first_pan_c)?;
-    let mut heat_j = Vec::with_capacity(grid_c.len() / observe_every.max(1) + 1);
+    let mut column = placed_column(scene, draw, cook.first_pan_c)?;
+    let mut heat_j = Vec::with_capacity(cook.grid_c.len() / observe_every.max(1) + 1);
     let mut probe = Vec::with_capacity(probes.len());
     let mut next = probes.iter().peekable();
-    for (k, &pan_c) in grid_c.iter().enumerate() {
+    let mut turns = cook.flips.iter().peekable();
+    for (k, &pan_c) in cook.grid_c.iter().enumerate() {
+        while turns.next_if(|&&f| f == k).is_some() {
+            column.flip_product()?;
+        }
         step_on_pan(&mut column, step_s, pan_c)?;
         if (k + 1) % observe_every == 0 {
             heat_j.push(column.contact_heat_since_placement_j());
@@ -69,6 +83,10 @@ pub fn run(
         while let Some(p) = next.next_if(|p| p.steps == k + 1) {
             probe.push(probe_c(&column, draw.height_m, p.depth_m));
         }
+    }
+    // A turn at the latest step.
+    for _ in turns {
+        column.flip_product()?;
     }
     Ok(Run {
         column,

@@ -243,6 +243,8 @@ struct Placed {
     reference_j: f64,
     /// The measured pan per member step since placement (°C).
     grid_c: Vec<f64>,
+    /// The product was turned over after these many member steps.
+    flips: Vec<usize>,
     observations: Vec<Observation>,
     /// A nominal column on the reference's pan (for r) and one on the measured pan (for the 2D
     /// twin's correction).
@@ -495,6 +497,7 @@ impl Estimator {
             measured_j: (self.measured.food_since_first_j(), self.measured.glass_j),
             reference_j: self.reference_ledger.food_since_first_j(),
             grid_c: Vec::new(),
+            flips: Vec::new(),
             observations: Vec::new(),
             reference_column: members::placed_column(&self.scene, &nominal, reference_c)?,
             nominal_column: members::placed_column(&self.scene, &nominal, first_pan_c)?,
@@ -503,6 +506,23 @@ impl Estimator {
             latest_probe: None,
             next_fit_s: self.config.update_interval_s,
         });
+        Ok(())
+    }
+
+    /// The product is turned over at the latest sample: the reference twin, the nominal columns and
+    /// the members turn with it, and the members re-run at each fit turn at the same step (the
+    /// member step the turn fell in, at most `member_step_s` early).
+    pub fn flip(&mut self) -> Result<(), TwinError> {
+        let Some(p) = self.placed.as_mut() else {
+            return Err(TwinError::NotOnPan("turn it over"));
+        };
+        self.reference.flip_product()?;
+        p.reference_column.flip_product()?;
+        p.nominal_column.flip_product()?;
+        for m in &mut p.members {
+            m.flip_product()?;
+        }
+        p.flips.push(p.grid_c.len());
         Ok(())
     }
 
@@ -597,7 +617,12 @@ impl Estimator {
         if p.observations.is_empty() {
             return Ok(());
         }
-        let (grid, first_pan_c) = (p.grid_c.clone(), p.first_pan_c);
+        let (grid, flips, first_pan_c) = (p.grid_c.clone(), p.flips.clone(), p.first_pan_c);
+        let cook = members::CookHistory {
+            first_pan_c,
+            grid_c: &grid,
+            flips: &flips,
+        };
         let observations = p.observations.clone();
         let probe_at: Vec<members::ProbeAt> = p.probes.iter().map(|(at, _)| *at).collect();
         let probe_c: Vec<f64> = p.probes.iter().map(|(_, c)| *c).collect();
@@ -611,7 +636,7 @@ impl Estimator {
             let mut columns = Vec::new();
             let mut heat = Vec::new();
             let mut probes = Vec::new();
-            for run in self.run_members(&z, &grid, first_pan_c, &probe_at)? {
+            for run in self.run_members(&z, cook, &probe_at)? {
                 columns.push(run.column);
                 heat.push(run.heat_j);
                 probes.push(run.probe_c);
@@ -689,7 +714,7 @@ impl Estimator {
         let members = match runs {
             Some((columns, _)) if stayed => columns,
             _ => {
-                let runs = self.run_members(&z, &grid, first_pan_c, &[])?;
+                let runs = self.run_members(&z, cook, &[])?;
                 runs.into_iter().map(|r| r.column).collect()
             }
         };
@@ -701,8 +726,7 @@ impl Estimator {
     fn run_members(
         &mut self,
         z: &[f64; PARAMETERS],
-        grid: &[f64],
-        first_pan_c: f64,
+        cook: members::CookHistory,
         probes: &[members::ProbeAt],
     ) -> Result<Vec<members::Run>, TwinError> {
         let every = (self.config.observe_every_s / self.config.member_step_s).round() as usize;
@@ -712,14 +736,13 @@ impl Estimator {
             runs.push(members::run(
                 &self.scene,
                 &draw,
-                first_pan_c,
-                grid,
+                cook,
                 self.config.member_step_s,
                 every,
                 probes,
             )?);
             self.stats.member_runs += 1;
-            self.stats.member_steps += grid.len();
+            self.stats.member_steps += cook.grid_c.len();
         }
         Ok(runs)
     }
@@ -732,15 +755,12 @@ impl Estimator {
             return Ok(Vec::new());
         };
         let every = (self.config.observe_every_s / self.config.member_step_s).round() as usize;
-        let run = members::run(
-            &self.scene,
-            draw,
-            p.first_pan_c,
-            &p.grid_c,
-            self.config.member_step_s,
-            every,
-            &[],
-        )?;
+        let cook = members::CookHistory {
+            first_pan_c: p.first_pan_c,
+            grid_c: &p.grid_c,
+            flips: &p.flips,
+        };
+        let run = members::run(&self.scene, draw, cook, self.config.member_step_s, every, &[])?;
         Ok(p.observations
             .iter()
             .map(|o| {

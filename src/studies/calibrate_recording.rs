@@ -3,9 +3,9 @@
 //!
 //! The recorded hob inputs go through the twin's driver exactly as `simulate --replay --estimate`
 //! (the estimator of [`crate::estimation`], estimation turned on in the scene the cook names); the
-//! fit is the cook's last estimate (before a turn or the removal). A probe is required: from the pan
-//! and the power alone the burger's height is not observable within a cook (docs/model.md, "the
-//! product in the pan"), so a hob-only fit would return the prior for it.
+//! fit is the cook's last estimate (through its turns, before the removal). A probe is required:
+//! from the pan and the power alone the burger's height is not observable within a cook
+//! (docs/model.md, "the product in the pan"), so a hob-only fit would return the prior for it.
 
 use crate::live::driver::{replay_hob, DriverContext, InputTopic};
 use crate::live::payload::{EstimatedProduct, TruthProduct};

@@ -42,6 +42,9 @@ pub struct EstimationBenchConfig {
     /// Parameters (indices into `ProductPrior::NAMES`) told to both twins: the nominal scene and
     /// the prior take the truth's value of each (the ablation "what if the hob knew it").
     pub known: Vec<usize>,
+    /// The product is turned over at these times since placement (s, ascending): in the emulated
+    /// cook, and in both twins at the first sample at or after each.
+    pub flip_at_s: Vec<f64>,
 }
 
 /// One cook's figures.
@@ -93,6 +96,7 @@ fn truth_of(config: &EstimationBenchConfig, seed: u64) -> Result<Truth, BenchErr
         seed: seed.wrapping_mul(0x9E37_79B9_7F4A_7C15).max(1),
         vary: Some(seed),
         probe: config.probe,
+        flip_at_s: config.flip_at_s.clone(),
         ..EmulatorConfig::new(scene.clone(), "bench")
     };
     let mut hob = HobEmulator::new(&emulator).map_err(|source| BenchError::Emulator { seed, source })?;
@@ -177,6 +181,7 @@ pub fn cook(config: &EstimationBenchConfig, seed: u64) -> Result<CookResult, Ben
     let mut wall = 0.0;
     let mut last_clock = None;
     let mut next_check = config.from_s;
+    let mut flips = config.flip_at_s.iter().peekable();
     for s in samples.iter().take_while(|s| s.source_time_s <= end_s + 1e-9) {
         let clock = s.source_time_s;
         let started = Instant::now();
@@ -204,6 +209,13 @@ pub fn cook(config: &EstimationBenchConfig, seed: u64) -> Result<CookResult, Ben
         }
         last_clock = Some(clock);
         let since = clock - placed_s;
+        // The emulator turned its product at this sample (after the step that reached it).
+        if flips.next_if(|&&f| since >= f - 1e-9).is_some() {
+            twin.flip_product().map_err(twin_err)?;
+            let started = Instant::now();
+            estimator.flip().map_err(twin_err)?;
+            wall += started.elapsed().as_secs_f64();
+        }
         let twin_core = twin.outputs().core_c;
         let started = Instant::now();
         let estimate = estimator.estimate(Some(twin_core));
@@ -338,6 +350,10 @@ pub fn summary(config: &EstimationBenchConfig, results: &[CookResult]) -> String
             format!("; told the truth's {}", known.join(", "))
         }
     );
+    if !config.flip_at_s.is_empty() {
+        let at: Vec<String> = config.flip_at_s.iter().map(|t| format!("{t} s")).collect();
+        out += &format!("  turned over at {}\n", at.join(", "));
+    }
     if config.probe {
         out += "  with a food probe at the core\n";
     }

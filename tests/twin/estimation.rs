@@ -165,6 +165,64 @@ fn a_probe_recovers_the_initial_temperature_and_contact_by_two_minutes() {
     }
 }
 
+/// Goal: a turned burger is followed (issue #24): the emulated product is turned over at 300 s,
+/// the estimator's members turn with it, and after the turn, every 30 s to 600 s, the core's
+/// estimate stays within 2 °C of the truth and its 90 % interval holds it, as it does before the
+/// turn; the fit goes on (more fits after the turn than before it).
+#[test]
+fn the_estimator_follows_a_turned_product() {
+    let truth = [6.0, 0.02, 1.25, 0.79, 0.9];
+    let mut known_height = SHIPPED;
+    known_height[1] = [0.02, 0.02];
+    let config = EmulatorConfig {
+        vary: Some(1),
+        noise_k: 0.2,
+        seed: 0x2545_F491_4F6C_DD1D,
+        flip_at_s: vec![300.0],
+        ..EmulatorConfig::new(burger(600.0, truth.map(|v| [v, v])), "h")
+    };
+    let mut hob = HobEmulator::new(&config).unwrap();
+    while hob.sample().unwrap().is_some() {
+        hob.advance(config.sample_interval_s).unwrap();
+    }
+    let placed = hob.report().placed_at_s.unwrap();
+    let samples = hob.into_report().samples;
+    let scene = burger(600.0, known_height);
+    let mut estimator = Estimator::new(&scene, EstimatorConfig::for_scene(&scene)).unwrap();
+    let (mut next_check, mut turned, mut fits_at_turn) = (180.0, false, 0);
+    let mut checks = Vec::new();
+    for s in &samples {
+        let since = s.source_time_s - placed;
+        if since >= -1e-9 && estimator.estimate(None).is_none() {
+            estimator.place().unwrap();
+        }
+        estimator.add_sample(s.source_time_s, s.pan_c, s.power_w).unwrap();
+        if !turned && since >= 300.0 - 1e-9 {
+            estimator.flip().unwrap();
+            turned = true;
+            fits_at_turn = estimator.stats().fits;
+        }
+        if since >= next_check - 1e-9 {
+            next_check += 30.0;
+            let e = estimator.estimate(None).unwrap();
+            checks.push((since, e.core_c, e.core_low_c, e.core_high_c, s.core_c));
+        }
+    }
+    for &(t, core, low, high, truth_c) in &checks {
+        println!("{t:.0} s: core {core:.2} [{low:.2}, {high:.2}] °C, truth {truth_c:.2} °C");
+        assert!(
+            (core - truth_c).abs() < 2.0 && (low..=high).contains(&truth_c),
+            "at {t:.0} s the core {core:.2} [{low:.2}, {high:.2}] against the truth's {truth_c:.2}"
+        );
+    }
+    let fits = estimator.stats().fits;
+    assert!(checks.iter().filter(|c| c.0 > 300.0).count() >= 10, "{checks:?}");
+    assert!(
+        fits > 2 * fits_at_turn - 1,
+        "{fits} fits in all, {fits_at_turn} before the turn"
+    );
+}
+
 // The stress suite's part for the estimator: bad sensor data degrade the estimate gracefully.
 
 /// The estimate at the end of `samples` and the estimator's counters.

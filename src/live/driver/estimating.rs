@@ -132,6 +132,15 @@ impl EstimationTrack {
         }
     }
 
+    /// The product is turned over: the estimator's members turn with it.
+    pub(super) fn flip(&mut self) {
+        if let Stage::Running(r) = &mut self.stage {
+            if let Err(e) = r.estimator.flip() {
+                self.stop(format!("turning its members over failed: {e}"));
+            }
+        }
+    }
+
     /// The estimation of this cook fails (`reason`, logged); no estimate is published after.
     pub(super) fn stop(&mut self, reason: String) {
         tracing::warn!(%reason, "estimation stopped");

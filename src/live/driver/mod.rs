@@ -710,8 +710,7 @@ impl HobDriver {
                         self.pending = None;
                         self.forecast_due_s = f64::NEG_INFINITY;
                         self.column.distrust();
-                        self.estimation
-                            .end("the estimator does not follow a turned product yet".into());
+                        self.estimation.flip();
                     }
                     Err(e) => self.reject(format!("event flipped: {e}")),
                 }

@@ -170,12 +170,14 @@ fn burger_context(scene: crate::scene::Scene) -> DriverContext {
     DriverContext::offline(BTreeMap::from([("burger-f2".to_string(), scene)]), "burger-f2")
 }
 
-/// The messages of an emulated cook of `scene` with a probe: (key, payload) in order.
-fn emulated_cook(scene: &crate::scene::Scene) -> Vec<(String, Vec<u8>)> {
+/// The messages of an emulated cook of `scene` with a probe, turned over at `flip_at_s` (s after
+/// placement): (key, payload) in order.
+fn emulated_cook(scene: &crate::scene::Scene, flip_at_s: Vec<f64>) -> Vec<(String, Vec<u8>)> {
     use crate::live::emulator::{EmulatorConfig, HobEmulator};
     let config = EmulatorConfig {
         vary: Some(3),
         probe: true,
+        flip_at_s,
         noise_k: 0.2,
         seed: 0x2545_F491_4F6C_DD1D,
         ..EmulatorConfig::new(scene.clone(), "h1")
@@ -193,14 +195,15 @@ fn emulated_cook(scene: &crate::scene::Scene) -> Vec<(String, Vec<u8>)> {
 
 /// Goal: a scene with `[estimation] enabled` gets the estimator in the driver: the probe's
 /// readings are taken, the steps carry an estimate once fitted, and the status says it runs; a
-/// hob first heard mid-preheat gets none, and the status says why.
+/// turn does not stop it (the members turn with the product), the removal does; a hob first heard
+/// mid-preheat gets none, and the status says why.
 #[test]
 fn the_driver_estimates_the_product_where_the_scene_asks() {
     let mut scene =
         crate::scene::Scene::load(concat!(env!("CARGO_MANIFEST_DIR"), "/twin-config/burger-f2.toml")).unwrap();
     scene.duration_s = 90.0;
     scene.estimation.as_mut().unwrap().enabled = true;
-    let messages = emulated_cook(&scene);
+    let messages = emulated_cook(&scene, vec![45.0]);
     let context = burger_context(scene.clone());
     let follow = |skip: usize| {
         let mut inbox = HobInbox::default();
@@ -233,6 +236,12 @@ fn the_driver_estimates_the_product_where_the_scene_asks() {
     );
     assert!(last.forecast_made_at_s.is_some(), "a forecast after the fits: {last:?}");
     assert_eq!(last.parameters.len(), 5);
+    let after_turn = estimated.iter().filter(|e| e.time_s > 45.0);
+    assert!(
+        after_turn.count() >= 40 && last.time_s >= 89.0,
+        "estimated to {} s",
+        last.time_s
+    );
     assert!(statuses[0].starts_with("running"), "{statuses:?}");
     assert_eq!(
         statuses.last().map(String::as_str),

@@ -93,6 +93,70 @@ impl ColumnTwin {
         self.factored_for = None;
     }
 
+    /// Turns the product over (a `flipped` event), as `Twin::flip_product`: in material
+    /// coordinates z goes to H − z, the temperature by the L2 projection of the mirrored field on
+    /// the elements (`fem::mesh::mirror_projection`), the water and the vapour each cell lost by
+    /// the overlaps of the mirrored cells (`physics::moisture::mirror_cells`, conservative); both
+    /// are the exact permutation on a mesh symmetric about mid-height, and on a graded one the
+    /// enthalpy and water they change are booked as `remap_*`. The plate is solved again for the
+    /// new fields and the integration restarts. On an error the column is unchanged.
+    pub fn flip_product(&mut self) -> Result<(), TwinError> {
+        if self.placed_at_s.is_none() || self.removed_at_s.is_some() {
+            return Err(TwinError::NotOnPan("turn it over"));
+        }
+        let mut next = self.clone();
+        next.mirror_product()?;
+        *self = next;
+        Ok(())
+    }
+
+    fn mirror_product(&mut self) -> Result<(), TwinError> {
+        let m = &self.model;
+        let first = m.pan_nodes;
+        let product_z = &m.node_z[first..];
+        let breaks: Vec<f64> = product_z.iter().step_by(2).copied().collect();
+        let projection = crate::fem::mesh::mirror_projection(&breaks);
+        let (_, product_before_j) = self.stored_enthalpy();
+        let water_before_kg = self.water_mass();
+        let temperature: Vec<f64> = (0..product_z.len())
+            .map(|k| self.unknowns[m.temperature_index[first + k]])
+            .collect();
+        for (k, row) in projection.iter().enumerate() {
+            self.unknowns[m.temperature_index[first + k]] = row.iter().zip(&temperature).map(|(p, t)| p * t).sum();
+        }
+        if !m.water_index.is_empty() {
+            let cells = crate::physics::moisture::mirror_cells(product_z);
+            let mirror = |values: &[f64]| -> Vec<f64> {
+                cells
+                    .iter()
+                    .map(|c| c.iter().map(|&(j, w)| w * values[j]).sum())
+                    .collect()
+            };
+            let water: Vec<f64> = m.water_index.iter().map(|&w| self.unknowns[w]).collect();
+            for (&w, c) in m.water_index.iter().zip(mirror(&water)) {
+                self.unknowns[w] = c;
+            }
+            self.vaporised_kg_m3 = mirror(&self.vaporised_kg_m3);
+        }
+        self.previous_unknowns.copy_from_slice(&self.unknowns);
+        if self.model.solid.is_some() && self.update_shape().is_err() {
+            // From the flat plate instead of the last shape.
+            self.shape = None;
+            self.update_shape()?;
+        }
+        self.factored_for = None;
+        self.evaluate_current();
+        self.previous_moment.copy_from_slice(&self.moment);
+        self.steps_since_restart = 0;
+        self.next_step_s = self.model.scene.time.first_step_s;
+        let (_, product_after_j) = self.stored_enthalpy();
+        self.ledger.remap_j += product_after_j - product_before_j;
+        if !self.model.water_index.is_empty() {
+            self.ledger.remap_kg += self.water_mass() - water_before_kg;
+        }
+        Ok(())
+    }
+
     /// The product comes off the pan to rest: convection on both faces, as `Twin::remove_product`.
     pub fn remove_product(&mut self) -> Result<(), TwinError> {
         if self.placed_at_s.is_none() || self.removed_at_s.is_some() {
