@@ -245,6 +245,8 @@ struct Placed {
     grid_c: Vec<f64>,
     /// The product was turned over after these many member steps.
     flips: Vec<usize>,
+    /// Off the pan, resting: the members rest too, and nothing more is observed or fitted.
+    resting: bool,
     observations: Vec<Observation>,
     /// A nominal column on the reference's pan (for r) and one on the measured pan (for the 2D
     /// twin's correction).
@@ -395,7 +397,7 @@ impl Estimator {
                     };
                     p.probes.push((at, probe_c));
                 }
-                if !fresh {
+                if !fresh || p.resting {
                     continue;
                 }
                 let reference_j = self.reference_ledger.food_since_first_j() - p.reference_j;
@@ -409,7 +411,7 @@ impl Estimator {
                 });
             }
         }
-        if since >= p.next_fit_s - 1e-9 {
+        if !p.resting && since >= p.next_fit_s - 1e-9 {
             p.next_fit_s += self.config.update_interval_s;
             self.fit()?;
         }
@@ -498,6 +500,7 @@ impl Estimator {
             reference_j: self.reference_ledger.food_since_first_j(),
             grid_c: Vec::new(),
             flips: Vec::new(),
+            resting: false,
             observations: Vec::new(),
             reference_column: members::placed_column(&self.scene, &nominal, reference_c)?,
             nominal_column: members::placed_column(&self.scene, &nominal, first_pan_c)?,
@@ -513,7 +516,7 @@ impl Estimator {
     /// the members turn with it, and the members re-run at each fit turn at the same step (the
     /// member step the turn fell in, at most `member_step_s` early).
     pub fn flip(&mut self) -> Result<(), TwinError> {
-        let Some(p) = self.placed.as_mut() else {
+        let Some(p) = self.placed.as_mut().filter(|p| !p.resting) else {
             return Err(TwinError::NotOnPan("turn it over"));
         };
         self.reference.flip_product()?;
@@ -524,6 +527,29 @@ impl Estimator {
         }
         p.flips.push(p.grid_c.len());
         Ok(())
+    }
+
+    /// The product comes off the pan to rest at the latest sample: the reference twin, the nominal
+    /// columns and the members rest too (every face convecting), stepping on with the samples'
+    /// clock; the fit stops, since the pan no longer sees the food and its balance says nothing
+    /// more of it: the estimate through the rest is the posterior at the removal carried forward.
+    pub fn remove(&mut self) -> Result<(), TwinError> {
+        let Some(p) = self.placed.as_mut().filter(|p| !p.resting) else {
+            return Err(TwinError::NotOnPan("take it off the pan"));
+        };
+        self.reference.remove_product()?;
+        p.reference_column.remove_product()?;
+        p.nominal_column.remove_product()?;
+        for m in &mut p.members {
+            m.remove_product()?;
+        }
+        p.resting = true;
+        Ok(())
+    }
+
+    /// Whether the product is resting off the pan.
+    pub fn resting(&self) -> bool {
+        self.placed.as_ref().is_some_and(|p| p.resting)
     }
 
     /// The secant step of each product parameter at `z` (units of the prior's σ): `secant` up, or

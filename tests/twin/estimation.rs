@@ -223,6 +223,67 @@ fn the_estimator_follows_a_turned_product() {
     );
 }
 
+/// Goal: the estimate goes on through the rest off the pan: the emulated product comes off at
+/// 600 s and rests 300 s; the members rest with it, nothing more is fitted, and every 30 s of the
+/// rest the core's estimate stays within 2 °C of the truth and its 90 % interval holds it, the
+/// carry-over's peak and the cooling after it included.
+#[test]
+fn the_estimate_follows_the_rest_off_the_pan() {
+    let truth = [6.0, 0.02, 1.25, 0.79, 0.9];
+    let mut known_height = SHIPPED;
+    known_height[1] = [0.02, 0.02];
+    let config = EmulatorConfig {
+        vary: Some(1),
+        noise_k: 0.2,
+        seed: 0x2545_F491_4F6C_DD1D,
+        rest_s: 300.0,
+        ..EmulatorConfig::new(burger(600.0, truth.map(|v| [v, v])), "h")
+    };
+    let mut hob = HobEmulator::new(&config).unwrap();
+    while hob.sample().unwrap().is_some() {
+        hob.advance(config.sample_interval_s).unwrap();
+    }
+    let placed = hob.report().placed_at_s.unwrap();
+    let samples = hob.into_report().samples;
+    let scene = burger(600.0, known_height);
+    let mut estimator = Estimator::new(&scene, EstimatorConfig::for_scene(&scene)).unwrap();
+    let (mut next_check, mut fits_at_removal) = (600.0, None);
+    let mut checks = Vec::new();
+    for s in &samples {
+        let since = s.source_time_s - placed;
+        if since >= -1e-9 && estimator.estimate(None).is_none() {
+            estimator.place().unwrap();
+        }
+        estimator.add_sample(s.source_time_s, s.pan_c, s.power_w).unwrap();
+        if fits_at_removal.is_none() && since >= 600.0 - 1e-9 {
+            estimator.remove().unwrap();
+            fits_at_removal = Some(estimator.stats().fits);
+        }
+        if since >= next_check - 1e-9 {
+            next_check += 30.0;
+            let e = estimator.estimate(None).unwrap();
+            checks.push((since, e.core_c, e.core_low_c, e.core_high_c, s.core_c));
+        }
+    }
+    let peak = checks.iter().map(|c| c.4).fold(f64::NEG_INFINITY, f64::max);
+    for &(t, core, low, high, truth_c) in &checks {
+        println!("{t:.0} s: core {core:.2} [{low:.2}, {high:.2}] °C, truth {truth_c:.2} °C");
+        assert!(
+            (core - truth_c).abs() < 2.0 && (low..=high).contains(&truth_c),
+            "at {t:.0} s the core {core:.2} [{low:.2}, {high:.2}] against the truth's {truth_c:.2}"
+        );
+    }
+    assert!(checks.len() >= 10 && checks.last().unwrap().0 >= 870.0, "{checks:?}");
+    assert!(peak > checks[0].4 + 1.0, "the rest carries over: {checks:?}");
+    assert!(checks.last().unwrap().4 < peak, "then it cools");
+    assert_eq!(
+        Some(estimator.stats().fits),
+        fits_at_removal,
+        "nothing is fitted off the pan"
+    );
+    assert!(estimator.remove().is_err() && estimator.flip().is_err());
+}
+
 // The stress suite's part for the estimator: bad sensor data degrade the estimate gracefully.
 
 /// The estimate at the end of `samples` and the estimator's counters.

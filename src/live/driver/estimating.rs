@@ -57,6 +57,10 @@ impl EstimationTrack {
     pub(super) fn status(&self) -> Option<String> {
         match &self.stage {
             Stage::Preheat(_) => None,
+            Stage::Running(r) if r.estimator.resting() => Some(format!(
+                "resting ({} fits; the fit ended with the removal)",
+                r.estimator.stats().fits
+            )),
             Stage::Running(r) => Some(format!("running ({} fits)", r.estimator.stats().fits)),
             Stage::Off(reason) => reason.as_ref().map(|r| format!("stopped: {r}")),
         }
@@ -141,18 +145,21 @@ impl EstimationTrack {
         }
     }
 
+    /// The product comes off the pan: the members rest with it, and the forecast made for it on the
+    /// pan is dropped.
+    pub(super) fn remove(&mut self) {
+        if let Stage::Running(r) = &mut self.stage {
+            r.forecast = None;
+            if let Err(e) = r.estimator.remove() {
+                self.stop(format!("resting its members failed: {e}"));
+            }
+        }
+    }
+
     /// The estimation of this cook fails (`reason`, logged); no estimate is published after.
     pub(super) fn stop(&mut self, reason: String) {
         tracing::warn!(%reason, "estimation stopped");
         self.stage = Stage::Off(Some(reason));
-    }
-
-    /// The estimation of this cook ends (`reason`), if it is running; no estimate is published
-    /// after.
-    pub(super) fn end(&mut self, reason: String) {
-        if matches!(self.stage, Stage::Running(_)) {
-            self.stage = Stage::Off(Some(reason));
-        }
     }
 
     /// The estimate after a step of `twin` (its nominal core and cold spot correct the members'),
@@ -163,7 +170,9 @@ impl EstimationTrack {
         };
         let e = r.estimator.estimate(Some(twin.outputs().core_c))?;
         let cold = r.estimator.cold_spot(r.skin_m, Some(twin_cold_spot_c))?;
-        if e.fits > 0 && r.forecast.as_ref().is_none_or(|(fits, _, _)| *fits != e.fits) {
+        // On the pan, a forecast after every fit; resting, none (it was made for the pan).
+        let fitted_anew = r.forecast.as_ref().is_none_or(|(fits, _, _)| *fits != e.fits);
+        if e.fits > 0 && fitted_anew && !r.estimator.resting() {
             match r.estimator.forecast(r.target_c, r.horizon_s, r.skin_m) {
                 Ok(Some(arrivals)) => r.forecast = Some((e.fits, e.time_s, arrivals)),
                 Ok(None) => {}

@@ -684,7 +684,7 @@ impl HobDriver {
                 if resting || rest_s <= 0.0 || twin.remove_product().is_err() {
                     self.end_cook(true);
                 } else {
-                    self.estimation.end("the product came off the pan".into());
+                    self.estimation.remove();
                     // The forecast now is the rest's.
                     self.pending = None;
                     self.forecast_due_s = f64::NEG_INFINITY;

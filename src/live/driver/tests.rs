@@ -195,8 +195,9 @@ fn emulated_cook(scene: &crate::scene::Scene, flip_at_s: Vec<f64>) -> Vec<(Strin
 
 /// Goal: a scene with `[estimation] enabled` gets the estimator in the driver: the probe's
 /// readings are taken, the steps carry an estimate once fitted, and the status says it runs; a
-/// turn does not stop it (the members turn with the product), the removal does; a hob first heard
-/// mid-preheat gets none, and the status says why.
+/// turn does not stop it (the members turn with the product), nor does the removal (they rest
+/// with it, and the status says so); a hob first heard mid-preheat gets none, and the status says
+/// why.
 #[test]
 fn the_driver_estimates_the_product_where_the_scene_asks() {
     let mut scene =
@@ -243,9 +244,9 @@ fn the_driver_estimates_the_product_where_the_scene_asks() {
         last.time_s
     );
     assert!(statuses[0].starts_with("running"), "{statuses:?}");
-    assert_eq!(
-        statuses.last().map(String::as_str),
-        Some("stopped: the product came off the pan")
+    assert!(
+        statuses.last().is_some_and(|s| s.starts_with("resting")),
+        "off the pan the members rest: {statuses:?}"
     );
     // From the middle of the preheat: the estimator's reference pan cannot start there.
     let (estimated, statuses, _) = follow(messages.len() / 8);
