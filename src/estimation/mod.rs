@@ -516,15 +516,7 @@ impl Estimator {
     /// the members turn with it, and the members re-run at each fit turn at the same step (the
     /// member step the turn fell in, at most `member_step_s` early).
     pub fn flip(&mut self) -> Result<(), TwinError> {
-        let Some(p) = self.placed.as_mut().filter(|p| !p.resting) else {
-            return Err(TwinError::NotOnPan("turn it over"));
-        };
-        self.reference.flip_product()?;
-        p.reference_column.flip_product()?;
-        p.nominal_column.flip_product()?;
-        for m in &mut p.members {
-            m.flip_product()?;
-        }
+        let p = self.on_pan_event("turn it over", Twin::flip_product, ColumnTwin::flip_product)?;
         p.flips.push(p.grid_c.len());
         Ok(())
     }
@@ -534,17 +526,29 @@ impl Estimator {
     /// clock; the fit stops, since the pan no longer sees the food and its balance says nothing
     /// more of it: the estimate through the rest is the posterior at the removal carried forward.
     pub fn remove(&mut self) -> Result<(), TwinError> {
-        let Some(p) = self.placed.as_mut().filter(|p| !p.resting) else {
-            return Err(TwinError::NotOnPan("take it off the pan"));
-        };
-        self.reference.remove_product()?;
-        p.reference_column.remove_product()?;
-        p.nominal_column.remove_product()?;
-        for m in &mut p.members {
-            m.remove_product()?;
-        }
+        let p = self.on_pan_event("take it off the pan", Twin::remove_product, ColumnTwin::remove_product)?;
         p.resting = true;
         Ok(())
+    }
+
+    /// An event of the product on the pan (`what` it does), applied to the reference twin and to
+    /// every column.
+    fn on_pan_event(
+        &mut self,
+        what: &'static str,
+        twin: fn(&mut Twin) -> Result<(), TwinError>,
+        column: fn(&mut ColumnTwin) -> Result<(), TwinError>,
+    ) -> Result<&mut Placed, TwinError> {
+        let Some(p) = self.placed.as_mut().filter(|p| !p.resting) else {
+            return Err(TwinError::NotOnPan(what));
+        };
+        twin(&mut self.reference)?;
+        column(&mut p.reference_column)?;
+        column(&mut p.nominal_column)?;
+        for m in &mut p.members {
+            column(m)?;
+        }
+        Ok(p)
     }
 
     /// Whether the product is resting off the pan.

@@ -15,15 +15,25 @@ fn burger(duration_s: f64, ranges: [[f64; 2]; 5]) -> Scene {
 /// An emulated cook of exactly `truth` (a prior of single points), noise 0.2 K, with a probe
 /// at the core or not: its samples, placement (s) and the probe's depth (m).
 fn cook_with(truth: [f64; 5], duration_s: f64, probe: bool) -> (Vec<SentSample>, f64, Option<f64>) {
-    let scene = burger(duration_s, truth.map(|v| [v, v]));
-    let config = EmulatorConfig {
-        vary: Some(1),
+    emulate(EmulatorConfig {
         probe,
+        ..emulator(truth, duration_s)
+    })
+}
+
+/// The emulated hob of exactly `truth` (a prior of single points), noise 0.2 K.
+fn emulator(truth: [f64; 5], duration_s: f64) -> EmulatorConfig {
+    EmulatorConfig {
+        vary: Some(1),
         noise_k: 0.2,
         // A large seed: xorshift seeded small opens with a 5–7 σ draw.
         seed: 0x2545_F491_4F6C_DD1D,
-        ..EmulatorConfig::new(scene, "h")
-    };
+        ..EmulatorConfig::new(burger(duration_s, truth.map(|v| [v, v])), "h")
+    }
+}
+
+/// The cook of `config`: its samples, placement (s) and the probe's depth (m).
+fn emulate(config: EmulatorConfig) -> (Vec<SentSample>, f64, Option<f64>) {
     let mut hob = HobEmulator::new(&config).unwrap();
     while hob.sample().unwrap().is_some() {
         hob.advance(config.sample_interval_s).unwrap();
@@ -165,42 +175,34 @@ fn a_probe_recovers_the_initial_temperature_and_contact_by_two_minutes() {
     }
 }
 
-/// Goal: a turned burger is followed (issue #24): the emulated product is turned over at 300 s,
-/// the estimator's members turn with it, and after the turn, every 30 s to 600 s, the core's
-/// estimate stays within 2 °C of the truth and its 90 % interval holds it, as it does before the
-/// turn; the fit goes on (more fits after the turn than before it).
-#[test]
-fn the_estimator_follows_a_turned_product() {
-    let truth = [6.0, 0.02, 1.25, 0.79, 0.9];
-    let mut known_height = SHIPPED;
-    known_height[1] = [0.02, 0.02];
-    let config = EmulatorConfig {
-        vary: Some(1),
-        noise_k: 0.2,
-        seed: 0x2545_F491_4F6C_DD1D,
-        flip_at_s: vec![300.0],
-        ..EmulatorConfig::new(burger(600.0, truth.map(|v| [v, v])), "h")
-    };
-    let mut hob = HobEmulator::new(&config).unwrap();
-    while hob.sample().unwrap().is_some() {
-        hob.advance(config.sample_interval_s).unwrap();
-    }
-    let placed = hob.report().placed_at_s.unwrap();
-    let samples = hob.into_report().samples;
-    let scene = burger(600.0, known_height);
-    let mut estimator = Estimator::new(&scene, EstimatorConfig::for_scene(&scene)).unwrap();
-    let (mut next_check, mut turned, mut fits_at_turn) = (180.0, false, 0);
+/// A 30 s check of the core's estimate: time since placement (s), estimate, its 90 % interval and
+/// the truth (°C).
+type Check = (f64, f64, f64, f64, f64);
+
+/// An event of the product on the pan, as the estimator takes it.
+type Event = fn(&mut Estimator) -> Result<(), hobtwin::TwinError>;
+
+/// Follows `samples` (placed at `placed_s`) with an estimator of `scene`, `event` applied to it at
+/// the first sample `event_at_s` after placement; the checks every 30 s from `check_from_s`, the
+/// fits before the event, and the estimator at the end.
+fn follow_event(
+    scene: &Scene,
+    (samples, placed_s): (&[SentSample], f64),
+    (event_at_s, event): (f64, Event),
+    check_from_s: f64,
+) -> (Vec<Check>, usize, Estimator) {
+    let mut estimator = Estimator::new(scene, EstimatorConfig::for_scene(scene)).unwrap();
+    let (mut next_check, mut fits_before) = (check_from_s, None);
     let mut checks = Vec::new();
-    for s in &samples {
-        let since = s.source_time_s - placed;
+    for s in samples {
+        let since = s.source_time_s - placed_s;
         if since >= -1e-9 && estimator.estimate(None).is_none() {
             estimator.place().unwrap();
         }
         estimator.add_sample(s.source_time_s, s.pan_c, s.power_w).unwrap();
-        if !turned && since >= 300.0 - 1e-9 {
-            estimator.flip().unwrap();
-            turned = true;
-            fits_at_turn = estimator.stats().fits;
+        if fits_before.is_none() && since >= event_at_s - 1e-9 {
+            fits_before = Some(estimator.stats().fits);
+            event(&mut estimator).unwrap();
         }
         if since >= next_check - 1e-9 {
             next_check += 30.0;
@@ -208,13 +210,42 @@ fn the_estimator_follows_a_turned_product() {
             checks.push((since, e.core_c, e.core_low_c, e.core_high_c, s.core_c));
         }
     }
-    for &(t, core, low, high, truth_c) in &checks {
+    (checks, fits_before.expect("the event came"), estimator)
+}
+
+/// Every check within 2 °C of the truth, its 90 % interval holding it.
+fn assert_follows(checks: &[Check]) {
+    for &(t, core, low, high, truth_c) in checks {
         println!("{t:.0} s: core {core:.2} [{low:.2}, {high:.2}] °C, truth {truth_c:.2} °C");
         assert!(
             (core - truth_c).abs() < 2.0 && (low..=high).contains(&truth_c),
             "at {t:.0} s the core {core:.2} [{low:.2}, {high:.2}] against the truth's {truth_c:.2}"
         );
     }
+}
+
+/// The emulated truth of the turn and rest tests, and the scene told its height.
+const TRUTH: [f64; 5] = [6.0, 0.02, 1.25, 0.79, 0.9];
+
+fn told_height() -> Scene {
+    let mut known_height = SHIPPED;
+    known_height[1] = [0.02, 0.02];
+    burger(600.0, known_height)
+}
+
+/// Goal: a turned burger is followed (issue #24): the emulated product is turned over at 300 s,
+/// the estimator's members turn with it, and after the turn, every 30 s to 600 s, the core's
+/// estimate stays within 2 °C of the truth and its 90 % interval holds it, as it does before the
+/// turn; the fit goes on (more fits after the turn than before it).
+#[test]
+fn the_estimator_follows_a_turned_product() {
+    let (samples, placed, _) = emulate(EmulatorConfig {
+        flip_at_s: vec![300.0],
+        ..emulator(TRUTH, 600.0)
+    });
+    let (checks, fits_at_turn, estimator) =
+        follow_event(&told_height(), (&samples, placed), (300.0, Estimator::flip), 180.0);
+    assert_follows(&checks);
     let fits = estimator.stats().fits;
     assert!(checks.iter().filter(|c| c.0 > 300.0).count() >= 10, "{checks:?}");
     assert!(
@@ -229,58 +260,18 @@ fn the_estimator_follows_a_turned_product() {
 /// carry-over's peak and the cooling after it included.
 #[test]
 fn the_estimate_follows_the_rest_off_the_pan() {
-    let truth = [6.0, 0.02, 1.25, 0.79, 0.9];
-    let mut known_height = SHIPPED;
-    known_height[1] = [0.02, 0.02];
-    let config = EmulatorConfig {
-        vary: Some(1),
-        noise_k: 0.2,
-        seed: 0x2545_F491_4F6C_DD1D,
+    let (samples, placed, _) = emulate(EmulatorConfig {
         rest_s: 300.0,
-        ..EmulatorConfig::new(burger(600.0, truth.map(|v| [v, v])), "h")
-    };
-    let mut hob = HobEmulator::new(&config).unwrap();
-    while hob.sample().unwrap().is_some() {
-        hob.advance(config.sample_interval_s).unwrap();
-    }
-    let placed = hob.report().placed_at_s.unwrap();
-    let samples = hob.into_report().samples;
-    let scene = burger(600.0, known_height);
-    let mut estimator = Estimator::new(&scene, EstimatorConfig::for_scene(&scene)).unwrap();
-    let (mut next_check, mut fits_at_removal) = (600.0, None);
-    let mut checks = Vec::new();
-    for s in &samples {
-        let since = s.source_time_s - placed;
-        if since >= -1e-9 && estimator.estimate(None).is_none() {
-            estimator.place().unwrap();
-        }
-        estimator.add_sample(s.source_time_s, s.pan_c, s.power_w).unwrap();
-        if fits_at_removal.is_none() && since >= 600.0 - 1e-9 {
-            estimator.remove().unwrap();
-            fits_at_removal = Some(estimator.stats().fits);
-        }
-        if since >= next_check - 1e-9 {
-            next_check += 30.0;
-            let e = estimator.estimate(None).unwrap();
-            checks.push((since, e.core_c, e.core_low_c, e.core_high_c, s.core_c));
-        }
-    }
+        ..emulator(TRUTH, 600.0)
+    });
+    let (checks, fits_at_removal, mut estimator) =
+        follow_event(&told_height(), (&samples, placed), (600.0, Estimator::remove), 600.0);
+    assert_follows(&checks);
     let peak = checks.iter().map(|c| c.4).fold(f64::NEG_INFINITY, f64::max);
-    for &(t, core, low, high, truth_c) in &checks {
-        println!("{t:.0} s: core {core:.2} [{low:.2}, {high:.2}] °C, truth {truth_c:.2} °C");
-        assert!(
-            (core - truth_c).abs() < 2.0 && (low..=high).contains(&truth_c),
-            "at {t:.0} s the core {core:.2} [{low:.2}, {high:.2}] against the truth's {truth_c:.2}"
-        );
-    }
     assert!(checks.len() >= 10 && checks.last().unwrap().0 >= 870.0, "{checks:?}");
     assert!(peak > checks[0].4 + 1.0, "the rest carries over: {checks:?}");
     assert!(checks.last().unwrap().4 < peak, "then it cools");
-    assert_eq!(
-        Some(estimator.stats().fits),
-        fits_at_removal,
-        "nothing is fitted off the pan"
-    );
+    assert_eq!(estimator.stats().fits, fits_at_removal, "nothing is fitted off the pan");
     assert!(estimator.remove().is_err() && estimator.flip().is_err());
 }
 
