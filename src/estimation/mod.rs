@@ -22,6 +22,9 @@
 //!   `update_interval_s`; the posterior covariance from the Hessian (Laplace). The model's error
 //!   is correlated in time (a smooth bias of each cook), so the cooking observations enter by
 //!   generalised least squares with that covariance, as measured by `bench estimation`;
+//! - a top-surface infrared thermometer, where the hob has one: the top face's mean temperature
+//!   against the members' top, corrected by the nominal 2D twin's difference to the nominal column
+//!   there (the reference twin's area-weighted top against the reference column's);
 //! - a food probe, where the hob has one: its reading `depth_m` below the top against the
 //!   members' temperature there.
 //!
@@ -33,6 +36,7 @@ pub mod fit;
 pub mod members;
 mod outlook;
 pub mod pan;
+mod readings;
 
 pub use outlook::Arrivals;
 
@@ -77,6 +81,8 @@ pub struct EstimatorConfig {
     pub column_error_k: f64,
     /// σ of a food probe's reading (K), beside the column's error.
     pub probe_noise_k: f64,
+    /// σ of a top-surface infrared reading (K), beside the column's error.
+    pub top_noise_k: f64,
     /// Gauss–Newton steps per fit.
     pub iterations: usize,
     /// Secant step in units of the prior's σ (–).
@@ -118,6 +124,7 @@ impl Default for EstimatorConfig {
             model_error_correlation_s: 320.0,
             column_error_k: 0.2,
             probe_noise_k: 0.2,
+            top_noise_k: 0.5,
             iterations: 3,
             secant: 0.5,
             probe_gate_sigmas: 5.0,
@@ -168,6 +175,8 @@ pub struct EstimatorStats {
     pub stuck_pan_samples: usize,
     /// Probe readings refused as inconsistent with the members (a probe out of the product).
     pub refused_probe_readings: usize,
+    /// Top-surface readings refused likewise (an infrared thermometer seeing the pan, say).
+    pub refused_top_readings: usize,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -254,9 +263,11 @@ struct Placed {
     nominal_column: ColumnTwin,
     /// θ̂'s member, then the secants', stepping with the pan.
     members: Vec<ColumnTwin>,
-    /// The probe's readings at observation steps: (where, °C), and the latest one not yet taken.
-    probes: Vec<(members::ProbeAt, f64)>,
+    /// The probe's and the top thermometer's readings at observation steps: (where, °C as the
+    /// column would read it, σ K), and the latest of each not yet taken.
+    probes: Vec<(members::ProbeAt, f64, f64)>,
     latest_probe: Option<(f64, f64)>,
+    latest_top_c: Option<f64>,
     next_fit_s: f64,
 }
 
@@ -390,12 +401,15 @@ impl Estimator {
             }
             self.stats.member_steps += 2 + p.members.len();
             if p.grid_c.len() % every == 0 {
+                let steps = p.grid_c.len();
+                let sigma = |noise_k: f64| noise_k.hypot(self.config.column_error_k);
                 if let Some((probe_c, depth_m)) = p.latest_probe.take() {
-                    let at = members::ProbeAt {
-                        steps: p.grid_c.len(),
-                        depth_m,
-                    };
-                    p.probes.push((at, probe_c));
+                    let at = members::ProbeAt { steps, depth_m };
+                    p.probes.push((at, probe_c, sigma(self.config.probe_noise_k)));
+                }
+                if let Some(top_c) = p.latest_top_c.take() {
+                    let at = members::ProbeAt { steps, depth_m: 0.0 };
+                    p.probes.push((at, top_c, sigma(self.config.top_noise_k)));
                 }
                 if !fresh || p.resting {
                     continue;
@@ -450,27 +464,6 @@ impl Estimator {
         Ok(true)
     }
 
-    /// A food probe's reading (°C) `depth_m` (m) below the product's top, taken at the next
-    /// observation; ignored before placement. A reading further than `probe_gate_sigmas` from the
-    /// members' prediction there is refused and counted.
-    pub fn add_probe(&mut self, temperature_c: f64, depth_m: f64) {
-        if !(temperature_c.is_finite() && depth_m.is_finite() && depth_m >= 0.0) {
-            return;
-        }
-        let Some(predicted) = self.over_members(|m, height_m| members::probe_c(m, height_m, depth_m)) else {
-            return;
-        };
-        let sd = (self.variance(predicted[0], &predicted[1..])
-            + self.config.probe_noise_k.powi(2)
-            + self.config.column_error_k.powi(2))
-        .sqrt();
-        if (temperature_c - predicted[0]).abs() > self.config.probe_gate_sigmas * sd {
-            self.stats.refused_probe_readings += 1;
-            return;
-        }
-        self.placed.as_mut().expect("placed").latest_probe = Some((temperature_c, depth_m));
-    }
-
     /// The product is placed at the latest sample.
     pub fn place(&mut self) -> Result<(), TwinError> {
         if self.placed.is_some() {
@@ -507,6 +500,7 @@ impl Estimator {
             members,
             probes: Vec::new(),
             latest_probe: None,
+            latest_top_c: None,
             next_fit_s: self.config.update_interval_s,
         });
         Ok(())
@@ -654,9 +648,8 @@ impl Estimator {
             flips: &flips,
         };
         let observations = p.observations.clone();
-        let probe_at: Vec<members::ProbeAt> = p.probes.iter().map(|(at, _)| *at).collect();
-        let probe_c: Vec<f64> = p.probes.iter().map(|(_, c)| *c).collect();
-        let probe_sigma = self.config.probe_noise_k.hypot(self.config.column_error_k);
+        let probe_at: Vec<members::ProbeAt> = p.probes.iter().map(|(at, _, _)| *at).collect();
+        let probe_c: Vec<(f64, f64)> = p.probes.iter().map(|&(_, c, sigma)| (c, sigma)).collect();
         let k_loss = PARAMETERS - 1;
         let mut runs: Option<(Vec<ColumnTwin>, [f64; PARAMETERS])> = None;
         let mut misfit = (0.0, 0);
@@ -699,14 +692,14 @@ impl Estimator {
                 jacobian.push(row);
                 weight.push(1.0);
             }
-            for (j, &measured) in probe_c.iter().enumerate() {
+            for (j, &(measured, sigma)) in probe_c.iter().enumerate() {
                 let mut row = vec![0.0; PARAMETERS];
                 for k in 0..PRODUCT_PARAMETERS {
                     row[k] = (probes[1 + k][j] - probes[0][j]) / steps[k];
                 }
                 residual.push(measured - probes[0][j]);
                 jacobian.push(row);
-                weight.push(probe_sigma.powi(-2));
+                weight.push(sigma.powi(-2));
             }
             let Some((step, covariance)) = fit::map_step(&z, &residual, &jacobian, &weight) else {
                 break;
@@ -775,28 +768,5 @@ impl Estimator {
             self.stats.member_steps += cook.grid_c.len();
         }
         Ok(runs)
-    }
-
-    /// The observation model's relative residuals (y − h)/y at `draw` (e.g. the truth of an
-    /// emulated cook), one per observation after placement: its structural error, which
-    /// `model_error_fraction` stands for.
-    pub fn model_residuals(&self, draw: &ProductDraw) -> Result<Vec<f64>, TwinError> {
-        let Some(p) = self.placed.as_ref() else {
-            return Ok(Vec::new());
-        };
-        let every = (self.config.observe_every_s / self.config.member_step_s).round() as usize;
-        let cook = members::CookHistory {
-            first_pan_c: p.first_pan_c,
-            grid_c: &p.grid_c,
-            flips: &p.flips,
-        };
-        let run = members::run(&self.scene, draw, cook, self.config.member_step_s, every, &[])?;
-        Ok(p.observations
-            .iter()
-            .map(|o| {
-                let model = o.ratio * run.heat_j[o.index] + (draw.pan_loss_factor - 1.0) * o.glass_j;
-                (o.food_j - model) / o.food_j
-            })
-            .collect())
     }
 }

@@ -55,6 +55,10 @@ pub struct EmulatorConfig {
     /// Publish a food probe at the core thermocouple's height, with its depth below the top,
     /// while the product is on the pan (its noise that of the thermocouple).
     pub probe: bool,
+    /// A top-surface infrared thermometer: the top face's area-weighted mean temperature (the
+    /// paper's infrared camera, Sect. 3.5) while the product is on the pan, its noise that of the
+    /// thermocouple. In the report's samples only, for `bench estimation --top-ir`: no topic yet.
+    pub top_ir: bool,
 }
 
 impl EmulatorConfig {
@@ -76,6 +80,7 @@ impl EmulatorConfig {
             rest_s: 0.0,
             vary: None,
             probe: false,
+            top_ir: false,
         }
     }
 }
@@ -90,6 +95,8 @@ pub struct SentSample {
     pub core_c: f64,
     /// The probe's reading as sent (°C), with a probe and the product on the pan.
     pub probe_c: Option<f64>,
+    /// The top-surface infrared reading (°C), with `top_ir` and the product on the pan.
+    pub top_c: Option<f64>,
 }
 
 /// What the emulator did.
@@ -122,6 +129,7 @@ pub struct HobEmulator {
     /// The drawn product and its seed (`vary`).
     truth: Option<(u64, ProductDraw)>,
     probe: bool,
+    top_ir: bool,
     report: EmulatorReport,
 }
 
@@ -225,6 +233,7 @@ impl HobEmulator {
             rest_s: config.rest_s,
             truth,
             probe: config.probe,
+            top_ir: config.top_ir,
             report: EmulatorReport::default(),
         })
     }
@@ -325,6 +334,7 @@ impl HobEmulator {
                 &probe,
             )?);
         }
+        let top_c = (self.top_ir && on_pan).then(|| o.top_c + self.noise_k * self.noise.gaussian());
         if self.truth.is_some() && on_pan {
             let truth = TruthTemperatures {
                 core_temperature_c: o.core_c,
@@ -340,6 +350,7 @@ impl HobEmulator {
             power_w,
             core_c: o.core_c,
             probe_c,
+            top_c,
         });
         // The last samples, then the product comes off; the hob may stay on a while.
         if !self.removed && clock >= self.end_s - 1e-9 {

@@ -42,6 +42,8 @@ pub struct EstimationBenchConfig {
     /// Parameters (indices into `ProductPrior::NAMES`) told to both twins: the nominal scene and
     /// the prior take the truth's value of each (the ablation "what if the hob knew it").
     pub known: Vec<usize>,
+    /// The emulated hob has a top-surface infrared thermometer, which the estimator reads.
+    pub top_ir: bool,
     /// The product is turned over at these times since placement (s, ascending): in the emulated
     /// cook, and in both twins at the first sample at or after each.
     pub flip_at_s: Vec<f64>,
@@ -73,6 +75,8 @@ pub struct CookResult {
     pub fits: usize,
     /// The observation model's relative residuals at the truth (–): its structural error.
     pub model_residuals: Vec<f64>,
+    /// The top-surface readings' residuals at the truth (K), with a top thermometer.
+    pub top_residuals_k: Vec<f64>,
 }
 
 /// Errors of the benchmark.
@@ -96,6 +100,7 @@ fn truth_of(config: &EstimationBenchConfig, seed: u64) -> Result<Truth, BenchErr
         seed: seed.wrapping_mul(0x9E37_79B9_7F4A_7C15).max(1),
         vary: Some(seed),
         probe: config.probe,
+        top_ir: config.top_ir,
         flip_at_s: config.flip_at_s.clone(),
         ..EmulatorConfig::new(scene.clone(), "bench")
     };
@@ -194,6 +199,9 @@ pub fn cook(config: &EstimationBenchConfig, seed: u64) -> Result<CookResult, Ben
         if let (Some(probe_c), Some(depth_m)) = (s.probe_c, probe_depth_m) {
             estimator.add_probe(probe_c, depth_m);
         }
+        if let Some(top_c) = s.top_c {
+            estimator.add_top_surface(top_c);
+        }
         estimator.add_sample(clock, s.pan_c, s.power_w).map_err(twin_err)?;
         wall += started.elapsed().as_secs_f64();
         let Some(twin) = nominal.as_mut() else {
@@ -252,6 +260,7 @@ pub fn cook(config: &EstimationBenchConfig, seed: u64) -> Result<CookResult, Ben
     }
     let followed_s = last_clock.map_or(0.0, |c| c - placed_s);
     let model_residuals = estimator.model_residuals(&truth).map_err(twin_err)?;
+    let top_residuals_k = estimator.top_residuals_k(&truth).map_err(twin_err)?;
     Ok(CookResult {
         seed,
         truth,
@@ -268,6 +277,7 @@ pub fn cook(config: &EstimationBenchConfig, seed: u64) -> Result<CookResult, Ben
         followed_s,
         fits: estimator.stats().fits,
         model_residuals,
+        top_residuals_k,
     })
 }
 
@@ -357,6 +367,9 @@ pub fn summary(config: &EstimationBenchConfig, results: &[CookResult]) -> String
     if config.probe {
         out += "  with a food probe at the core\n";
     }
+    if config.top_ir {
+        out += "  with a top-surface infrared thermometer\n";
+    }
     out += &format!(
         "  core RMSE: nominal median {:.2} °C, estimating median {:.2} °C (ratio of medians {:.2}); at most half the nominal's in {halved}/{} cooks\n",
         median(rmse_nominal.clone()),
@@ -419,6 +432,16 @@ pub fn summary(config: &EstimationBenchConfig, results: &[CookResult]) -> String
         100.0 * quantile(residuals, 0.9),
         100.0 * config.estimator.model_error_fraction
     );
+    if config.top_ir {
+        let top: Vec<f64> = results.iter().flat_map(|r| r.top_residuals_k.iter().copied()).collect();
+        let mean = top.iter().sum::<f64>() / top.len().max(1) as f64;
+        out += &format!(
+            "  the top-surface readings at the truth: residual RMS {:.2} K, mean {mean:+.2} K, 90th pct |·| {:.2} K (the estimator assumed σ {:.2} K)\n",
+            (top.iter().map(|v| v * v).sum::<f64>() / top.len().max(1) as f64).sqrt(),
+            quantile(top.iter().map(|v| v.abs()).collect(), 0.9),
+            config.estimator.top_noise_k
+        );
+    }
     // How long the residual stays alike: its autocorrelation over the cooks, by lag (10 s a step).
     let mut line = String::from("  its autocorrelation:");
     for lag in [3usize, 6, 12, 24] {

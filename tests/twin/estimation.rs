@@ -152,6 +152,58 @@ fn the_height_is_not_observable_from_the_hob_in_a_cook() {
     );
 }
 
+/// Goal: a top-surface infrared thermometer makes the height observable from outside the food
+/// (issue #24): the top warms once the heat arrives, earlier in a thinner burger (at 300 s of F2
+/// the top reads 32.9 / 26.2 / 23.9 °C at 16 / 20 / 24 mm), and it reads the initial temperature
+/// at placement. With it, by 300 s the height is within 1 mm of the truth with a posterior far
+/// narrower than the prior, and the initial temperature within 1 °C.
+#[test]
+fn a_top_surface_thermometer_reveals_the_height() {
+    let truth = [15.0, 0.017, 1.0, 0.79, 1.0];
+    let (samples, placed, _) = emulate(EmulatorConfig {
+        top_ir: true,
+        ..emulator(truth, 300.0)
+    });
+    let scene = burger(300.0, SHIPPED);
+    let mut estimator = Estimator::new(&scene, EstimatorConfig::for_scene(&scene)).unwrap();
+    for s in &samples {
+        if s.source_time_s >= placed - 1e-9 && estimator.estimate(None).is_none() {
+            estimator.place().unwrap();
+        }
+        if let Some(top_c) = s.top_c {
+            estimator.add_top_surface(top_c);
+        }
+        estimator.add_sample(s.source_time_s, s.pan_c, s.power_w).unwrap();
+    }
+    let e = estimator.estimate(None).unwrap();
+    let (t0, height) = (&e.parameters[0], &e.parameters[1]);
+    let prior_sd = (SHIPPED[1][1] - SHIPPED[1][0]) / 12f64.sqrt();
+    println!(
+        "at {:.0} s: T0 {:.2} ± {:.2} °C (truth {}), H {:.2} ± {:.2} mm (truth {}; prior σ {:.2}); {} top readings refused",
+        e.time_s,
+        t0.mean,
+        t0.std,
+        truth[0],
+        1e3 * height.mean,
+        1e3 * height.std,
+        1e3 * truth[1],
+        1e3 * prior_sd,
+        estimator.stats().refused_top_readings
+    );
+    assert!((t0.mean - truth[0]).abs() < 1.0, "T0 {} ± {}", t0.mean, t0.std);
+    assert!(
+        (height.mean - truth[1]).abs() < 1e-3,
+        "H {} ± {}",
+        height.mean,
+        height.std
+    );
+    assert!(
+        height.std < prior_sd / 3.0,
+        "H σ {} against the prior's {prior_sd}",
+        height.std
+    );
+}
+
 /// Goal: with a food probe (`hob/{id}/probe/temperature`, its depth below the top) the initial
 /// temperature and the contact factor are recovered within 10 % of the truth by 120 s, and the
 /// height too, which the hob alone cannot see (issue #24).

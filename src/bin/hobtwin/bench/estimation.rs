@@ -46,6 +46,10 @@ pub struct EstimationArgs {
     /// estimator reads.
     #[arg(long)]
     probe: bool,
+    /// The emulated hob has a top-surface infrared thermometer (the top face's mean temperature),
+    /// which the estimator reads.
+    #[arg(long)]
+    top_ir: bool,
     /// Turn the product over at these times since placement (s), in the emulated cook and in both
     /// twins (e.g. `--flip-at 300`); a condition of its own beside the single-sided cooks.
     #[arg(long, value_delimiter = ',')]
@@ -89,6 +93,7 @@ pub fn run(a: EstimationArgs) -> Result<()> {
             threads: a.threads,
             known: known.clone(),
             probe: a.probe,
+            top_ir: a.top_ir,
             flip_at_s: a.flip_at.clone(),
         };
         let done = std::sync::atomic::AtomicUsize::new(0);

@@ -1,0 +1,95 @@
+//! What the estimator reads besides the pan (a food probe, a top-surface thermometer), and the
+//! residuals of its observation models at a given product (`bench estimation` measures their
+//! error with them).
+
+use super::{members, Estimator};
+use crate::scene::ProductDraw;
+use crate::twin::TwinError;
+
+impl Estimator {
+    /// A food probe's reading (°C) `depth_m` (m) below the product's top, taken at the next
+    /// observation; ignored before placement. A reading further than `probe_gate_sigmas` from the
+    /// members' prediction there is refused and counted.
+    pub fn add_probe(&mut self, temperature_c: f64, depth_m: f64) {
+        if !(temperature_c.is_finite() && depth_m.is_finite() && depth_m >= 0.0) {
+            return;
+        }
+        match self.gate(temperature_c, depth_m, self.config.probe_noise_k) {
+            Some(true) => self.placed.as_mut().expect("placed").latest_probe = Some((temperature_c, depth_m)),
+            Some(false) => self.stats.refused_probe_readings += 1,
+            None => {}
+        }
+    }
+
+    /// A top-surface infrared reading (°C, the top face's mean temperature), taken at the next
+    /// observation; ignored before placement and off the pan. The column's top is the axis's, so
+    /// the reading is first corrected by the nominal product's difference between the two (the
+    /// reference 2D twin's top against the reference column's); a reading then further than
+    /// `probe_gate_sigmas` from the members' prediction is refused and counted.
+    pub fn add_top_surface(&mut self, temperature_c: f64) {
+        let Some(p) = self.placed.as_ref().filter(|p| !p.resting) else {
+            return;
+        };
+        if !temperature_c.is_finite() {
+            return;
+        }
+        let axis_top_c = members::probe_c(&p.reference_column, self.scene.product.height_m, 0.0);
+        let as_column_c = temperature_c - (self.reference.outputs().top_c - axis_top_c);
+        match self.gate(as_column_c, 0.0, self.config.top_noise_k) {
+            Some(true) => self.placed.as_mut().expect("placed").latest_top_c = Some(as_column_c),
+            Some(false) => self.stats.refused_top_readings += 1,
+            None => {}
+        }
+    }
+
+    /// Whether a reading (°C) `depth_m` below the top with noise σ `noise_k` (K) lies within
+    /// `probe_gate_sigmas` of the members' prediction there; `None` before placement.
+    fn gate(&self, temperature_c: f64, depth_m: f64, noise_k: f64) -> Option<bool> {
+        let predicted = self.over_members(|m, height_m| members::probe_c(m, height_m, depth_m))?;
+        let sd = (self.variance(predicted[0], &predicted[1..]) + noise_k.powi(2) + self.config.column_error_k.powi(2))
+            .sqrt();
+        Some((temperature_c - predicted[0]).abs() <= self.config.probe_gate_sigmas * sd)
+    }
+
+    /// The observation model's relative residuals (y − h)/y at `draw` (e.g. the truth of an
+    /// emulated cook), one per observation after placement: its structural error, which
+    /// `model_error_fraction` stands for.
+    pub fn model_residuals(&self, draw: &ProductDraw) -> Result<Vec<f64>, TwinError> {
+        let Some(p) = self.placed.as_ref() else {
+            return Ok(Vec::new());
+        };
+        let every = (self.config.observe_every_s / self.config.member_step_s).round() as usize;
+        let cook = members::CookHistory {
+            first_pan_c: p.first_pan_c,
+            grid_c: &p.grid_c,
+            flips: &p.flips,
+        };
+        let run = members::run(&self.scene, draw, cook, self.config.member_step_s, every, &[])?;
+        Ok(p.observations
+            .iter()
+            .map(|o| {
+                let model = o.ratio * run.heat_j[o.index] + (draw.pan_loss_factor - 1.0) * o.glass_j;
+                (o.food_j - model) / o.food_j
+            })
+            .collect())
+    }
+
+    /// The top-surface readings' residuals (K) at `draw`: each reading, corrected to the column,
+    /// less the column of `draw` there — its thermometer's noise and the correction's structural
+    /// error, which `top_noise_k` stands for.
+    pub fn top_residuals_k(&self, draw: &ProductDraw) -> Result<Vec<f64>, TwinError> {
+        let Some(p) = self.placed.as_ref() else {
+            return Ok(Vec::new());
+        };
+        let top: Vec<&(members::ProbeAt, f64, f64)> = p.probes.iter().filter(|r| r.0.depth_m == 0.0).collect();
+        let at: Vec<members::ProbeAt> = top.iter().map(|r| r.0).collect();
+        let every = (self.config.observe_every_s / self.config.member_step_s).round() as usize;
+        let cook = members::CookHistory {
+            first_pan_c: p.first_pan_c,
+            grid_c: &p.grid_c,
+            flips: &p.flips,
+        };
+        let run = members::run(&self.scene, draw, cook, self.config.member_step_s, every, &at)?;
+        Ok(top.iter().zip(&run.probe_c).map(|(r, model)| r.1 - model).collect())
+    }
+}
