@@ -243,6 +243,16 @@ pub struct Estimator {
     stats: EstimatorStats,
 }
 
+/// A probe's or the top thermometer's reading at an observation step: where, its value as the
+/// column would read it (°C), its σ (K), and whether it is the top thermometer's.
+#[derive(Debug, Clone, Copy)]
+struct Reading {
+    at: members::ProbeAt,
+    value_c: f64,
+    sigma_k: f64,
+    top: bool,
+}
+
 /// The cook after placement.
 struct Placed {
     clock_s: f64,
@@ -263,9 +273,9 @@ struct Placed {
     nominal_column: ColumnTwin,
     /// θ̂'s member, then the secants', stepping with the pan.
     members: Vec<ColumnTwin>,
-    /// The probe's and the top thermometer's readings at observation steps: (where, °C as the
-    /// column would read it, σ K), and the latest of each not yet taken.
-    probes: Vec<(members::ProbeAt, f64, f64)>,
+    /// The probe's and the top thermometer's readings at observation steps, and the latest of each
+    /// not yet taken.
+    probes: Vec<Reading>,
     latest_probe: Option<(f64, f64)>,
     latest_top_c: Option<f64>,
     next_fit_s: f64,
@@ -405,11 +415,21 @@ impl Estimator {
                 let sigma = |noise_k: f64| noise_k.hypot(self.config.column_error_k);
                 if let Some((probe_c, depth_m)) = p.latest_probe.take() {
                     let at = members::ProbeAt { steps, depth_m };
-                    p.probes.push((at, probe_c, sigma(self.config.probe_noise_k)));
+                    p.probes.push(Reading {
+                        at,
+                        value_c: probe_c,
+                        sigma_k: sigma(self.config.probe_noise_k),
+                        top: false,
+                    });
                 }
                 if let Some(top_c) = p.latest_top_c.take() {
                     let at = members::ProbeAt { steps, depth_m: 0.0 };
-                    p.probes.push((at, top_c, sigma(self.config.top_noise_k)));
+                    p.probes.push(Reading {
+                        at,
+                        value_c: top_c,
+                        sigma_k: sigma(self.config.top_noise_k),
+                        top: true,
+                    });
                 }
                 if !fresh || p.resting {
                     continue;
@@ -648,8 +668,8 @@ impl Estimator {
             flips: &flips,
         };
         let observations = p.observations.clone();
-        let probe_at: Vec<members::ProbeAt> = p.probes.iter().map(|(at, _, _)| *at).collect();
-        let probe_c: Vec<(f64, f64)> = p.probes.iter().map(|&(_, c, sigma)| (c, sigma)).collect();
+        let probe_at: Vec<members::ProbeAt> = p.probes.iter().map(|r| r.at).collect();
+        let probe_c: Vec<(f64, f64)> = p.probes.iter().map(|r| (r.value_c, r.sigma_k)).collect();
         let k_loss = PARAMETERS - 1;
         let mut runs: Option<(Vec<ColumnTwin>, [f64; PARAMETERS])> = None;
         let mut misfit = (0.0, 0);

@@ -81,8 +81,8 @@ impl Estimator {
         let Some(p) = self.placed.as_ref() else {
             return Ok(Vec::new());
         };
-        let top: Vec<&(members::ProbeAt, f64, f64)> = p.probes.iter().filter(|r| r.0.depth_m == 0.0).collect();
-        let at: Vec<members::ProbeAt> = top.iter().map(|r| r.0).collect();
+        let top: Vec<&super::Reading> = p.probes.iter().filter(|r| r.top).collect();
+        let at: Vec<members::ProbeAt> = top.iter().map(|r| r.at).collect();
         let every = (self.config.observe_every_s / self.config.member_step_s).round() as usize;
         let cook = members::CookHistory {
             first_pan_c: p.first_pan_c,
@@ -90,6 +90,10 @@ impl Estimator {
             flips: &p.flips,
         };
         let run = members::run(&self.scene, draw, cook, self.config.member_step_s, every, &at)?;
-        Ok(top.iter().zip(&run.probe_c).map(|(r, model)| r.1 - model).collect())
+        Ok(top
+            .iter()
+            .zip(&run.probe_c)
+            .map(|(r, model)| r.value_c - model)
+            .collect())
     }
 }
