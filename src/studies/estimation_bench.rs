@@ -442,25 +442,66 @@ pub fn summary(config: &EstimationBenchConfig, results: &[CookResult]) -> String
             config.estimator.top_noise_k
         );
     }
-    // How long the residual stays alike: its autocorrelation over the cooks, by lag (10 s a step).
-    let mut line = String::from("  its autocorrelation:");
-    for lag in [3usize, 6, 12, 24] {
-        let (mut num, mut den) = (0.0, 0.0);
-        for r in results {
-            let v = &r.model_residuals;
-            den += v.iter().map(|x| x * x).sum::<f64>();
-            num += v.iter().zip(v.iter().skip(lag)).map(|(a, b)| a * b).sum::<f64>();
-        }
-        line += &format!(" {:.2} at {} s", num / den.max(1e-300), 10 * lag);
+    out += &format!(
+        "  its autocorrelation:{}\n",
+        autocorrelation(results, |r| &r.model_residuals)
+    );
+    if config.top_ir {
+        out += &format!(
+            "  the top readings' autocorrelation:{}\n",
+            autocorrelation(results, |r| &r.top_residuals_k)
+        );
     }
-    out += &line;
-    out += "\n";
     out += &format!(
         "  cost: the estimator used {:.2} % of one core per hob ({} fits per cook median)\n",
         100.0 * cores_s,
         median(results.iter().map(|r| r.fits as f64).collect())
     );
     out
+}
+
+/// How long a residual stays alike: its autocorrelation over the cooks by lag (a reading every
+/// 10 s), each product's mean over the pairs it has at that lag, so that long lags are not biased
+/// low by their fewer pairs.
+fn autocorrelation(results: &[CookResult], residuals: impl Fn(&CookResult) -> &Vec<f64>) -> String {
+    let mut line = String::new();
+    let mut points = Vec::new();
+    let square: Vec<f64> = results
+        .iter()
+        .flat_map(|r| residuals(r).iter().map(|x| x * x))
+        .collect();
+    let variance = square.iter().sum::<f64>() / square.len().max(1) as f64;
+    for lag in [1usize, 3, 6, 12, 24] {
+        let pairs: Vec<f64> = results
+            .iter()
+            .flat_map(|r| {
+                let v = residuals(r);
+                v.iter().zip(v.iter().skip(lag)).map(|(a, b)| a * b).collect::<Vec<_>>()
+            })
+            .collect();
+        let covariance = pairs.iter().sum::<f64>() / pairs.len().max(1) as f64;
+        let rho = covariance / variance.max(1e-300);
+        line += &format!(" {rho:.2} at {} s", 10 * lag);
+        if rho > 0.0 {
+            points.push((10.0 * lag as f64, rho.ln()));
+        }
+    }
+    // ρ(Δt) = (1 − a) e^(−Δt/τ): a least-squares line through ln ρ against the lag.
+    if points.len() >= 2 {
+        let n = points.len() as f64;
+        let (mx, my) = (
+            points.iter().map(|p| p.0).sum::<f64>() / n,
+            points.iter().map(|p| p.1).sum::<f64>() / n,
+        );
+        let slope = points.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum::<f64>()
+            / points.iter().map(|p| (p.0 - mx).powi(2)).sum::<f64>();
+        let white = 1.0 - (my - slope * mx).exp();
+        line += &format!(
+            " (a fit of (1 − a) e^(−Δt/τ): a = {white:.2}, τ = {:.0} s)",
+            -1.0 / slope
+        );
+    }
+    line
 }
 
 /// A row per cook: the truth's parameters, both RMSEs, the forecasts at 300 s and the truth's time.
