@@ -83,6 +83,12 @@ pub struct EstimatorConfig {
     pub probe_noise_k: f64,
     /// σ of a top-surface infrared reading (K), beside the column's error.
     pub top_noise_k: f64,
+    /// The share of the top readings' error variance that is independent from one reading to the
+    /// next (–); the rest is correlated as e^(−Δt/τ) with τ = `top_error_correlation_s` (s): the
+    /// correction from the axis to the top's mean is a smooth bias of each product. Measured by
+    /// `bench estimation --top-ir` as the readings' autocorrelation at the truth (docs/model.md).
+    pub top_error_white_share: f64,
+    pub top_error_correlation_s: f64,
     /// Gauss–Newton steps per fit.
     pub iterations: usize,
     /// Secant step in units of the prior's σ (–).
@@ -124,7 +130,9 @@ impl Default for EstimatorConfig {
             model_error_correlation_s: 320.0,
             column_error_k: 0.2,
             probe_noise_k: 0.2,
-            top_noise_k: 0.5,
+            top_noise_k: 0.4,
+            top_error_white_share: 0.17,
+            top_error_correlation_s: 335.0,
             iterations: 3,
             secant: 0.5,
             probe_gate_sigmas: 5.0,
@@ -669,7 +677,6 @@ impl Estimator {
         };
         let observations = p.observations.clone();
         let probe_at: Vec<members::ProbeAt> = p.probes.iter().map(|r| r.at).collect();
-        let probe_c: Vec<(f64, f64)> = p.probes.iter().map(|r| (r.value_c, r.sigma_k)).collect();
         let k_loss = PARAMETERS - 1;
         let mut runs: Option<(Vec<ColumnTwin>, [f64; PARAMETERS])> = None;
         let mut misfit = (0.0, 0);
@@ -712,15 +719,12 @@ impl Estimator {
                 jacobian.push(row);
                 weight.push(1.0);
             }
-            for (j, &(measured, sigma)) in probe_c.iter().enumerate() {
-                let mut row = vec![0.0; PARAMETERS];
-                for k in 0..PRODUCT_PARAMETERS {
-                    row[k] = (probes[1 + k][j] - probes[0][j]) / steps[k];
-                }
-                residual.push(measured - probes[0][j]);
-                jacobian.push(row);
-                weight.push(sigma.powi(-2));
-            }
+            let Some(readings) = self.reading_rows(&probes, &steps) else {
+                break;
+            };
+            residual.extend(readings.residual);
+            jacobian.extend(readings.jacobian);
+            weight.extend(readings.weight);
             let Some((step, covariance)) = fit::map_step(&z, &residual, &jacobian, &weight) else {
                 break;
             };

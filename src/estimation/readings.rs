@@ -2,7 +2,7 @@
 //! residuals of its observation models at a given product (`bench estimation` measures their
 //! error with them).
 
-use super::{members, Estimator};
+use super::{fit, members, Estimator, Reading, Rows, PARAMETERS, PRODUCT_PARAMETERS};
 use crate::scene::ProductDraw;
 use crate::twin::TwinError;
 
@@ -40,6 +40,67 @@ impl Estimator {
             Some(false) => self.stats.refused_top_readings += 1,
             None => {}
         }
+    }
+
+    /// The readings' rows of the fit, from the members' predictions at them (`predicted[0]` at
+    /// θ̂, `predicted[1 + k]` at the k-th secant of length `steps[k]`): a probe's weighted by its
+    /// σ, the top thermometer's whitened with their correlated error ([`Self::top_covariance`]).
+    /// `None` if that covariance is not positive definite.
+    pub(super) fn reading_rows(&self, predicted: &[Vec<f64>], steps: &[f64; PRODUCT_PARAMETERS]) -> Option<Rows> {
+        let readings = self.placed.as_ref().map_or(&[][..], |p| &p.probes[..]);
+        let row = |j: usize| {
+            let mut row = vec![0.0; PARAMETERS];
+            for k in 0..PRODUCT_PARAMETERS {
+                row[k] = (predicted[1 + k][j] - predicted[0][j]) / steps[k];
+            }
+            (readings[j].value_c - predicted[0][j], row)
+        };
+        let mut rows = Rows::default();
+        let mut top = Rows::default();
+        for (j, reading) in readings.iter().enumerate() {
+            let (residual, jacobian) = row(j);
+            if reading.top {
+                top.push(residual, jacobian, 1.0);
+            } else {
+                rows.push(residual, jacobian, reading.sigma_k.powi(-2));
+            }
+        }
+        let tops: Vec<&Reading> = readings.iter().filter(|r| r.top).collect();
+        let (residual, jacobian) = fit::whiten(&top.residual, &top.jacobian, &self.top_covariance(&tops))?;
+        for (r, row) in residual.into_iter().zip(jacobian) {
+            rows.push(r, row, 1.0);
+        }
+        Some(rows)
+    }
+
+    /// Covariance of the top thermometer's readings (K²): σ_i σ_j ((1 − a) e^(−Δt/τ) + a δ_ij),
+    /// with a = `top_error_white_share` and τ = `top_error_correlation_s`.
+    fn top_covariance(&self, readings: &[&Reading]) -> Vec<Vec<f64>> {
+        let white = self.config.top_error_white_share;
+        let tau = self.config.top_error_correlation_s.max(1e-9);
+        let step = self.config.member_step_s;
+        readings
+            .iter()
+            .enumerate()
+            .map(|(i, a)| {
+                readings
+                    .iter()
+                    .enumerate()
+                    .map(|(j, b)| {
+                        let apart_s = step * a.at.steps.abs_diff(b.at.steps) as f64;
+                        let rho = (1.0 - white) * (-apart_s / tau).exp() + if i == j { white } else { 0.0 };
+                        a.sigma_k * b.sigma_k * rho
+                    })
+                    .collect()
+            })
+            .collect()
+    }
+
+    /// The readings taken into the fit this cook: (probe, top surface).
+    pub fn readings_taken(&self) -> (usize, usize) {
+        let readings = self.placed.as_ref().map_or(&[][..], |p| &p.probes[..]);
+        let top = readings.iter().filter(|r| r.top).count();
+        (readings.len() - top, top)
     }
 
     /// Whether a reading (°C) `depth_m` below the top with noise σ `noise_k` (K) lies within

@@ -156,7 +156,10 @@ fn the_height_is_not_observable_from_the_hob_in_a_cook() {
 /// (issue #24): the top warms once the heat arrives, earlier in a thinner burger (at 300 s of F2
 /// the top reads 32.9 / 26.2 / 23.9 °C at 16 / 20 / 24 mm), and it reads the initial temperature
 /// at placement. With it, by 300 s the height is within 1 mm of the truth with a posterior far
-/// narrower than the prior, and the initial temperature within 1 °C.
+/// narrower than the prior, and the initial temperature within 1 °C. The readings' error is
+/// mostly shared from one to the next (the correction to the top's mean is a smooth bias), so
+/// their generalised least squares leaves the height's posterior wider than readings taken as
+/// independent would.
 #[test]
 fn a_top_surface_thermometer_reveals_the_height() {
     let truth = [15.0, 0.017, 1.0, 0.79, 1.0];
@@ -165,21 +168,30 @@ fn a_top_surface_thermometer_reveals_the_height() {
         ..emulator(truth, 300.0)
     });
     let scene = burger(300.0, SHIPPED);
-    let mut estimator = Estimator::new(&scene, EstimatorConfig::for_scene(&scene)).unwrap();
-    for s in &samples {
-        if s.source_time_s >= placed - 1e-9 && estimator.estimate(None).is_none() {
-            estimator.place().unwrap();
+    let follow = |config: EstimatorConfig| {
+        let mut estimator = Estimator::new(&scene, config).unwrap();
+        for s in &samples {
+            if s.source_time_s >= placed - 1e-9 && estimator.estimate(None).is_none() {
+                estimator.place().unwrap();
+            }
+            if let Some(top_c) = s.top_c {
+                estimator.add_top_surface(top_c);
+            }
+            estimator.add_sample(s.source_time_s, s.pan_c, s.power_w).unwrap();
         }
-        if let Some(top_c) = s.top_c {
-            estimator.add_top_surface(top_c);
-        }
-        estimator.add_sample(s.source_time_s, s.pan_c, s.power_w).unwrap();
-    }
+        estimator
+    };
+    let estimator = follow(EstimatorConfig::for_scene(&scene));
+    let independent = follow(EstimatorConfig {
+        top_error_white_share: 1.0,
+        ..EstimatorConfig::for_scene(&scene)
+    });
     let e = estimator.estimate(None).unwrap();
     let (t0, height) = (&e.parameters[0], &e.parameters[1]);
+    let independent_std = independent.estimate(None).unwrap().parameters[1].std;
     let prior_sd = (SHIPPED[1][1] - SHIPPED[1][0]) / 12f64.sqrt();
     println!(
-        "at {:.0} s: T0 {:.2} ± {:.2} °C (truth {}), H {:.2} ± {:.2} mm (truth {}; prior σ {:.2}); {} top readings refused",
+        "at {:.0} s: T0 {:.2} ± {:.2} °C (truth {}), H {:.2} ± {:.2} mm (truth {}; prior σ {:.2}; readings taken as independent ± {:.2}); {} top readings refused",
         e.time_s,
         t0.mean,
         t0.std,
@@ -188,7 +200,13 @@ fn a_top_surface_thermometer_reveals_the_height() {
         1e3 * height.std,
         1e3 * truth[1],
         1e3 * prior_sd,
+        1e3 * independent_std,
         estimator.stats().refused_top_readings
+    );
+    assert!(
+        height.std > 1.3 * independent_std,
+        "H σ {} with the shared error, {independent_std} without",
+        height.std
     );
     assert!((t0.mean - truth[0]).abs() < 1.0, "T0 {} ± {}", t0.mean, t0.std);
     assert!(
