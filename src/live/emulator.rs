@@ -12,7 +12,8 @@ use std::time::Duration;
 use zenoh::Session;
 
 use crate::live::payload::{
-    Event, EventKind, PanTemperature, Power, ProbeTemperature, Setpoint, TruthProduct, TruthTemperatures,
+    Event, EventKind, PanTemperature, Power, ProbeTemperature, Setpoint, TopTemperature, TruthProduct,
+    TruthTemperatures,
 };
 use crate::live::session::{Running, Shutdown};
 use crate::live::{invalid_unless, to_json, LiveError};
@@ -57,7 +58,7 @@ pub struct EmulatorConfig {
     pub probe: bool,
     /// A top-surface infrared thermometer: the top face's area-weighted mean temperature (the
     /// paper's infrared camera, Sect. 3.5) while the product is on the pan, its noise that of the
-    /// thermocouple. In the report's samples only, for `bench estimation --top-ir`: no topic yet.
+    /// thermocouple, published on `hob/{id}/top/temperature`.
     pub top_ir: bool,
 }
 
@@ -335,6 +336,13 @@ impl HobEmulator {
             )?);
         }
         let top_c = (self.top_ir && on_pan).then(|| o.top_c + self.noise_k * self.noise.gaussian());
+        if let Some(temperature_c) = top_c {
+            let top = TopTemperature {
+                temperature_c,
+                source_time_s: clock,
+            };
+            out.push(message(HobTopic::Hob("top/temperature"), "the top payload", &top)?);
+        }
         if self.truth.is_some() && on_pan {
             let truth = TruthTemperatures {
                 core_temperature_c: o.core_c,

@@ -46,6 +46,17 @@ pub struct ProbeTemperature {
     pub source_time_s: f64,
 }
 
+/// `hob/{id}/top/temperature`: a top-surface infrared thermometer's reading, where a hob has one
+/// (over the pan, as in the paper's Sect. 3.5): the mean temperature of the product's top face.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TopTemperature {
+    /// The top face's mean temperature (°C).
+    pub temperature_c: f64,
+    /// The hob's clock when it was sampled (s since the hob was switched on).
+    pub source_time_s: f64,
+}
+
 /// `truth/{id}/product`: the product an emulated hob actually cooks, drawn from the scene's prior
 /// (`emulate --vary SEED`), sent at placement. For tests and benchmarks: no twin reads it.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -287,10 +298,15 @@ pub struct EstimatedProduct {
     /// beyond their stated error (–; 1: not at all).
     pub error_inflation: f64,
     /// Pan samples refused as jumps the pan cannot make, as a stuck sensor's repeats, and probe
-    /// readings refused as inconsistent with the product (a probe out of it), this cook.
+    /// and top-surface readings refused as inconsistent with the product (a probe out of it, an
+    /// infrared thermometer seeing the pan), this cook.
     pub refused_pan_samples: usize,
     pub stuck_pan_samples: usize,
     pub refused_probe_readings: usize,
+    pub refused_top_readings: usize,
+    /// Probe and top-surface readings taken into the fit this cook (one per observation at most).
+    pub probe_readings: usize,
+    pub top_readings: usize,
 }
 
 /// One estimated parameter: its posterior mean and standard deviation (in the unit its name ends
@@ -436,6 +452,16 @@ impl ProbeTemperature {
         let (lo, hi) = TEMPERATURE_RANGE_C;
         within("temperature_c", p.temperature_c, lo, hi)?;
         within("depth_m", p.depth_m, 0.0, 1.0)?;
+        finite("source_time_s", p.source_time_s)?;
+        Ok(p)
+    }
+}
+
+impl TopTemperature {
+    pub fn parse(bytes: &[u8]) -> Result<Self, Rejection> {
+        let p: TopTemperature = parse("hob/{id}/top/temperature", bytes)?;
+        let (lo, hi) = TEMPERATURE_RANGE_C;
+        within("temperature_c", p.temperature_c, lo, hi)?;
         finite("source_time_s", p.source_time_s)?;
         Ok(p)
     }

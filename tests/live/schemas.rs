@@ -4,7 +4,7 @@ use std::collections::BTreeSet;
 
 use hobtwin::live::payload::{
     CoreTemperature, EstimatedParameter, EstimatedProduct, Event, EventKind, Moisture, PanTemperature, Power,
-    ProbeTemperature, Setpoint, Shrinkage, TruthProduct, TruthTemperatures, WeightLoss,
+    ProbeTemperature, Setpoint, Shrinkage, TopTemperature, TruthProduct, TruthTemperatures, WeightLoss,
 };
 use hobtwin::live::service::Status;
 use hobtwin::twin::section::{Section, SectionGrid};
@@ -139,6 +139,13 @@ fn every_payload_matches_its_schema() {
         }),
     );
     check(
+        "top_temperature",
+        &j(&TopTemperature {
+            temperature_c: 33.0,
+            source_time_s: 300.0,
+        }),
+    );
+    check(
         "truth_product",
         &j(&TruthProduct {
             seed: 7,
@@ -190,6 +197,9 @@ fn every_payload_matches_its_schema() {
             refused_pan_samples: 1,
             stuck_pan_samples: 0,
             refused_probe_readings: 0,
+            refused_top_readings: 0,
+            probe_readings: 12,
+            top_readings: 12,
         });
         let sub = &schema("doneness")["properties"]["estimate"];
         check_against("doneness.estimate", sub, &estimate);
@@ -246,15 +256,29 @@ fn every_payload_matches_its_schema() {
 #[test]
 fn input_schemas_refuse_what_the_parsers_refuse() {
     // Unknown fields: the schemas say additionalProperties false, the parsers deny them.
-    for name in ["pan_temperature", "power", "setpoint", "event"] {
+    for name in [
+        "pan_temperature",
+        "power",
+        "setpoint",
+        "event",
+        "probe_temperature",
+        "top_temperature",
+    ] {
         assert_eq!(schema(name)["additionalProperties"], Value::Bool(false), "{name}");
     }
     assert!(PanTemperature::parse(br#"{"temperature_c": 100, "source_time_s": 1, "extra": 0}"#).is_err());
-    // The schema's range is the parser's.
-    let s = schema("pan_temperature");
+    assert!(TopTemperature::parse(br#"{"temperature_c": 30, "source_time_s": 1, "depth_m": 0}"#).is_err());
+    assert!(TopTemperature::parse(br#"{"temperature_c": 30, "source_time_s": 1}"#).is_ok());
+    // The schemas' ranges are the parsers'.
     let (lo, hi) = hobtwin::live::payload::TEMPERATURE_RANGE_C;
-    assert_eq!(s["properties"]["temperature_c"]["minimum"].as_f64(), Some(lo));
-    assert_eq!(s["properties"]["temperature_c"]["maximum"].as_f64(), Some(hi));
+    for name in ["pan_temperature", "probe_temperature", "top_temperature"] {
+        let s = schema(name);
+        assert_eq!(s["properties"]["temperature_c"]["minimum"].as_f64(), Some(lo), "{name}");
+        assert_eq!(s["properties"]["temperature_c"]["maximum"].as_f64(), Some(hi), "{name}");
+    }
+    assert!(
+        TopTemperature::parse(format!(r#"{{"temperature_c": {}, "source_time_s": 1}}"#, hi + 1.0).as_bytes()).is_err()
+    );
 }
 
 /// Serialising any payload to a JSON value.

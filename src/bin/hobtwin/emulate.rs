@@ -47,6 +47,10 @@ pub struct EmulateArgs {
     /// the top, while the product is on the pan.
     #[arg(long)]
     probe: bool,
+    /// Also publish a top-surface infrared thermometer, `hob/{id}/top/temperature` (the top
+    /// face's mean temperature), while the product is on the pan.
+    #[arg(long)]
+    top_ir: bool,
     /// Write the whole session to this MCAP file as fast as it computes, instead of publishing
     /// it live (the same arguments give the same file, byte for byte).
     #[arg(long)]
@@ -64,6 +68,7 @@ pub async fn emulate(args: EmulateArgs) -> Result<()> {
         rest_s: args.rest,
         vary: args.vary,
         probe: args.probe,
+        top_ir: args.top_ir,
         ..defaults
     };
     if let Some(path) = &args.to_mcap {

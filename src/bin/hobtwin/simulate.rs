@@ -76,7 +76,7 @@ struct OfflineReplayArgs {
     /// What drives the twin, as `serve --input`.
     #[arg(long, value_enum, default_value_t = InputChoice::Auto, requires = "replay")]
     input: InputChoice,
-    /// Estimate the product from the hob's pan and power (and a probe, if recorded), as `serve
+    /// Estimate the product from the hob's pan and power (and a probe or a top-surface thermometer, if recorded), as `serve
     /// --estimate`: turns `[estimation] enabled` on in every scene that has the section.
     #[arg(long, requires = "replay")]
     estimate: bool,

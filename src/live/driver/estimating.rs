@@ -98,6 +98,12 @@ impl EstimationTrack {
         }
     }
 
+    pub(super) fn top_surface(&mut self, temperature_c: f64) {
+        if let Stage::Running(r) = &mut self.stage {
+            r.estimator.add_top_surface(temperature_c);
+        }
+    }
+
     /// The product is placed and `scene` named: the estimator starts from the held preheat if the
     /// scene asks for it.
     pub(super) fn place(&mut self, scene: &Scene) {
@@ -183,6 +189,7 @@ impl EstimationTrack {
             }
         }
         let stats = r.estimator.stats();
+        let taken = r.estimator.readings_taken();
         let (made_at, arrivals) = match &r.forecast {
             Some((_, at, a)) => (Some(*at), Some(*a)),
             None => (None, None),
@@ -218,6 +225,9 @@ impl EstimationTrack {
             refused_pan_samples: stats.refused_pan_samples,
             stuck_pan_samples: stats.stuck_pan_samples,
             refused_probe_readings: stats.refused_probe_readings,
+            refused_top_readings: stats.refused_top_readings,
+            probe_readings: taken.0,
+            top_readings: taken.1,
         })
     }
 }

@@ -3,7 +3,9 @@
 
 use std::time::Instant;
 
-use crate::live::payload::{Event, EventKind, PanTemperature, Power, ProbeTemperature, Setpoint, SourceClock};
+use crate::live::payload::{
+    Event, EventKind, PanTemperature, Power, ProbeTemperature, Setpoint, SourceClock, TopTemperature,
+};
 
 /// A sample more than this after the twin's time is refused (s): a hob's clock does not jump,
 /// and catching up an hour would stall every twin of the service. A `reset` event restarts.
@@ -24,15 +26,18 @@ pub enum InputTopic {
     Event,
     /// A food probe's reading, where the hob has one (used by the estimator, issue #24).
     Probe,
+    /// A top-surface infrared reading, where the hob has one (used by the estimator).
+    Top,
 }
 
 impl InputTopic {
-    pub const ALL: [InputTopic; 5] = [
+    pub const ALL: [InputTopic; 6] = [
         InputTopic::PanTemperature,
         InputTopic::Power,
         InputTopic::Setpoint,
         InputTopic::Event,
         InputTopic::Probe,
+        InputTopic::Top,
     ];
 
     /// The key after `hob/{id}/`.
@@ -43,6 +48,7 @@ impl InputTopic {
             InputTopic::Setpoint => "setpoint",
             InputTopic::Event => "event",
             InputTopic::Probe => "probe/temperature",
+            InputTopic::Top => "top/temperature",
         }
     }
 
@@ -72,6 +78,11 @@ pub enum HobInput {
         depth_m: f64,
         source_time_s: f64,
     },
+    /// The product's top face, its mean temperature by infrared.
+    Top {
+        temperature_c: f64,
+        source_time_s: f64,
+    },
     Event(Event),
 }
 
@@ -90,6 +101,7 @@ pub struct HobInbox {
     pan_clock: SourceClock,
     power_clock: SourceClock,
     probe_clock: SourceClock,
+    top_clock: SourceClock,
 }
 
 impl HobInbox {
@@ -137,6 +149,14 @@ impl HobInbox {
                     source_time_s: p.source_time_s,
                 }
             }
+            InputTopic::Top => {
+                let p = TopTemperature::parse(bytes).map_err(|e| e.to_string())?;
+                self.top_clock.accept(p.source_time_s).map_err(|e| e.to_string())?;
+                HobInput::Top {
+                    temperature_c: p.temperature_c,
+                    source_time_s: p.source_time_s,
+                }
+            }
             InputTopic::Setpoint => {
                 // For the hob's controller; validated so that a bad one is reported.
                 Setpoint::parse_target_c(bytes).map_err(|e| e.to_string())?;
@@ -148,6 +168,7 @@ impl HobInbox {
                     self.pan_clock.reset();
                     self.power_clock.reset();
                     self.probe_clock.reset();
+                    self.top_clock.reset();
                 }
                 HobInput::Event(e)
             }

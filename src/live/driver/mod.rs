@@ -352,6 +352,7 @@ impl HobDriver {
             HobInput::Probe {
                 temperature_c, depth_m, ..
             } => self.estimation.probe(temperature_c, depth_m),
+            HobInput::Top { temperature_c, .. } => self.estimation.top_surface(temperature_c),
             HobInput::Event(event) => self.event(event, ctx, steps),
         }
     }

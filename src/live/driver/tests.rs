@@ -170,13 +170,14 @@ fn burger_context(scene: crate::scene::Scene) -> DriverContext {
     DriverContext::offline(BTreeMap::from([("burger-f2".to_string(), scene)]), "burger-f2")
 }
 
-/// The messages of an emulated cook of `scene` with a probe, turned over at `flip_at_s` (s after
-/// placement): (key, payload) in order.
+/// The messages of an emulated cook of `scene` with a probe and a top-surface thermometer, turned
+/// over at `flip_at_s` (s after placement): (key, payload) in order.
 fn emulated_cook(scene: &crate::scene::Scene, flip_at_s: Vec<f64>) -> Vec<(String, Vec<u8>)> {
     use crate::live::emulator::{EmulatorConfig, HobEmulator};
     let config = EmulatorConfig {
         vary: Some(3),
         probe: true,
+        top_ir: true,
         flip_at_s,
         noise_k: 0.2,
         seed: 0x2545_F491_4F6C_DD1D,
@@ -193,8 +194,9 @@ fn emulated_cook(scene: &crate::scene::Scene, flip_at_s: Vec<f64>) -> Vec<(Strin
     out
 }
 
-/// Goal: a scene with `[estimation] enabled` gets the estimator in the driver: the probe's
-/// readings are taken, the steps carry an estimate once fitted, and the status says it runs; a
+/// Goal: a scene with `[estimation] enabled` gets the estimator in the driver: the probe's and
+/// the top thermometer's readings are taken (one per observation while on the pan, none refused),
+/// the steps carry an estimate once fitted, and the status says it runs; a
 /// turn does not stop it (the members turn with the product), nor does the removal (they rest
 /// with it, and the status says so); a hob first heard mid-preheat gets none, and the status says
 /// why.
@@ -237,6 +239,12 @@ fn the_driver_estimates_the_product_where_the_scene_asks() {
     );
     assert!(last.forecast_made_at_s.is_some(), "a forecast after the fits: {last:?}");
     assert_eq!(last.parameters.len(), 5);
+    // 90 s on the pan, an observation every 10 s.
+    assert!(
+        (8..=9).contains(&last.probe_readings) && last.top_readings == last.probe_readings,
+        "{last:?}"
+    );
+    assert_eq!((last.refused_probe_readings, last.refused_top_readings), (0, 0));
     let after_turn = estimated.iter().filter(|e| e.time_s > 45.0);
     assert!(
         after_turn.count() >= 40 && last.time_s >= 89.0,
