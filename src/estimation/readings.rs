@@ -96,6 +96,30 @@ impl Estimator {
             .collect()
     }
 
+    /// Member steps since placement (0 before it): when the members' state was last moved.
+    pub fn member_steps(&self) -> usize {
+        self.placed.as_ref().map_or(0, |p| p.grid_c.len())
+    }
+
+    /// The core (°C) of a column of the product `draw`, re-run from placement on the measured
+    /// pan as the members are, after each of `steps` member steps (ascending): at the truth of an
+    /// emulated cook and at the nominal product, the bench measures the column's structural error
+    /// against the 2D product, which `column_error_k` stands for.
+    pub fn column_core_c(&self, draw: &ProductDraw, steps: &[usize]) -> Result<Vec<f64>, TwinError> {
+        let Some(p) = self.placed.as_ref() else {
+            return Ok(Vec::new());
+        };
+        let depth_m = draw.height_m - draw.apply(&self.scene).core_probe_height_m();
+        let at: Vec<members::ProbeAt> = steps.iter().map(|&steps| members::ProbeAt { steps, depth_m }).collect();
+        let every = (self.config.observe_every_s / self.config.member_step_s).round() as usize;
+        let cook = members::CookHistory {
+            first_pan_c: p.first_pan_c,
+            grid_c: &p.grid_c,
+            flips: &p.flips,
+        };
+        Ok(members::run(&self.scene, draw, cook, self.config.member_step_s, every, &at)?.probe_c)
+    }
+
     /// The readings taken into the fit this cook: (probe, top surface).
     pub fn readings_taken(&self) -> (usize, usize) {
         let readings = self.placed.as_ref().map_or(&[][..], |p| &p.probes[..]);

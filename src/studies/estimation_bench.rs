@@ -77,6 +77,10 @@ pub struct CookResult {
     pub model_residuals: Vec<f64>,
     /// The top-surface readings' residuals at the truth (K), with a top thermometer.
     pub top_residuals_k: Vec<f64>,
+    /// At each coverage check: the truth's core less what a column of the true product,
+    /// corrected as the estimate is, would say (K) — the structural error `column_error_k`
+    /// stands for.
+    pub column_residuals_k: Vec<f64>,
 }
 
 /// Errors of the benchmark.
@@ -186,6 +190,8 @@ pub fn cook(config: &EstimationBenchConfig, seed: u64) -> Result<CookResult, Ben
     let mut wall = 0.0;
     let mut last_clock = None;
     let mut next_check = config.from_s;
+    // At each check: the members' step count, the nominal 2D twin's core and the truth's (°C).
+    let mut checked = Vec::new();
     let mut flips = config.flip_at_s.iter().peekable();
     for s in samples.iter().take_while(|s| s.source_time_s <= end_s + 1e-9) {
         let clock = s.source_time_s;
@@ -241,6 +247,7 @@ pub fn cook(config: &EstimationBenchConfig, seed: u64) -> Result<CookResult, Ben
             if (e.core_low_c..=e.core_high_c).contains(&s.core_c) {
                 covered += 1;
             }
+            checked.push((estimator.member_steps(), twin_core, s.core_c));
         }
         if at_120s.is_empty() && since >= 120.0 - 1e-9 {
             at_120s = e.parameters.iter().map(|p| (p.mean, p.std)).collect();
@@ -261,6 +268,16 @@ pub fn cook(config: &EstimationBenchConfig, seed: u64) -> Result<CookResult, Ben
     let followed_s = last_clock.map_or(0.0, |c| c - placed_s);
     let model_residuals = estimator.model_residuals(&truth).map_err(twin_err)?;
     let top_residuals_k = estimator.top_residuals_k(&truth).map_err(twin_err)?;
+    let steps: Vec<usize> = checked.iter().map(|c| c.0).collect();
+    let true_column = estimator.column_core_c(&truth, &steps).map_err(twin_err)?;
+    let nominal_column = estimator
+        .column_core_c(&ProductDraw::nominal(&told), &steps)
+        .map_err(twin_err)?;
+    let column_residuals_k = checked
+        .iter()
+        .zip(true_column.iter().zip(&nominal_column))
+        .map(|(&(_, twin_core, truth_core), (column, nominal))| truth_core - (column + twin_core - nominal))
+        .collect();
     Ok(CookResult {
         seed,
         truth,
@@ -278,6 +295,7 @@ pub fn cook(config: &EstimationBenchConfig, seed: u64) -> Result<CookResult, Ben
         fits: estimator.stats().fits,
         model_residuals,
         top_residuals_k,
+        column_residuals_k,
     })
 }
 
@@ -445,6 +463,17 @@ pub fn summary(config: &EstimationBenchConfig, results: &[CookResult]) -> String
     out += &format!(
         "  its autocorrelation:{}\n",
         autocorrelation(results, |r| &r.model_residuals)
+    );
+    let column: Vec<f64> = results
+        .iter()
+        .flat_map(|r| r.column_residuals_k.iter().copied())
+        .collect();
+    out += &format!(
+        "  a column of the true product, corrected as the estimate is, against the truth's core at the checks: RMS {:.2} K, mean {:+.2} K, 90th pct |·| {:.2} K (the estimator assumed σ {:.2} K)\n",
+        (column.iter().map(|v| v * v).sum::<f64>() / column.len().max(1) as f64).sqrt(),
+        column.iter().sum::<f64>() / column.len().max(1) as f64,
+        quantile(column.iter().map(|v| v.abs()).collect(), 0.9),
+        config.estimator.column_error_k
     );
     if config.top_ir {
         out += &format!(
