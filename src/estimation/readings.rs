@@ -106,18 +106,24 @@ impl Estimator {
     /// emulated cook and at the nominal product, the bench measures the column's structural error
     /// against the 2D product, which `column_error_k` stands for.
     pub fn column_core_c(&self, draw: &ProductDraw, steps: &[usize]) -> Result<Vec<f64>, TwinError> {
-        let Some(p) = self.placed.as_ref() else {
-            return Ok(Vec::new());
-        };
         let depth_m = draw.height_m - draw.apply(&self.scene).core_probe_height_m();
         let at: Vec<members::ProbeAt> = steps.iter().map(|&steps| members::ProbeAt { steps, depth_m }).collect();
+        Ok(self.rerun(draw, &at)?.map_or_else(Vec::new, |run| run.probe_c))
+    }
+
+    /// A column of `draw` re-run from placement over the cook so far, read at `probes`, as the
+    /// members are; `None` before placement.
+    fn rerun(&self, draw: &ProductDraw, probes: &[members::ProbeAt]) -> Result<Option<members::Run>, TwinError> {
+        let Some(p) = self.placed.as_ref() else {
+            return Ok(None);
+        };
         let every = (self.config.observe_every_s / self.config.member_step_s).round() as usize;
         let cook = members::CookHistory {
             first_pan_c: p.first_pan_c,
             grid_c: &p.grid_c,
             flips: &p.flips,
         };
-        Ok(members::run(&self.scene, draw, cook, self.config.member_step_s, every, &at)?.probe_c)
+        members::run(&self.scene, draw, cook, self.config.member_step_s, every, probes).map(Some)
     }
 
     /// The readings taken into the fit this cook: (probe, top surface).
@@ -140,16 +146,9 @@ impl Estimator {
     /// emulated cook), one per observation after placement: its structural error, which
     /// `model_error_fraction` stands for.
     pub fn model_residuals(&self, draw: &ProductDraw) -> Result<Vec<f64>, TwinError> {
-        let Some(p) = self.placed.as_ref() else {
+        let (Some(p), Some(run)) = (self.placed.as_ref(), self.rerun(draw, &[])?) else {
             return Ok(Vec::new());
         };
-        let every = (self.config.observe_every_s / self.config.member_step_s).round() as usize;
-        let cook = members::CookHistory {
-            first_pan_c: p.first_pan_c,
-            grid_c: &p.grid_c,
-            flips: &p.flips,
-        };
-        let run = members::run(&self.scene, draw, cook, self.config.member_step_s, every, &[])?;
         Ok(p.observations
             .iter()
             .map(|o| {
@@ -168,13 +167,9 @@ impl Estimator {
         };
         let top: Vec<&super::Reading> = p.probes.iter().filter(|r| r.top).collect();
         let at: Vec<members::ProbeAt> = top.iter().map(|r| r.at).collect();
-        let every = (self.config.observe_every_s / self.config.member_step_s).round() as usize;
-        let cook = members::CookHistory {
-            first_pan_c: p.first_pan_c,
-            grid_c: &p.grid_c,
-            flips: &p.flips,
+        let Some(run) = self.rerun(draw, &at)? else {
+            return Ok(Vec::new());
         };
-        let run = members::run(&self.scene, draw, cook, self.config.member_step_s, every, &at)?;
         Ok(top
             .iter()
             .zip(&run.probe_c)
